@@ -1,0 +1,197 @@
+"""YAML configs → :class:`~cagejax.caging.Scene`, with validation that names file, key and value.
+
+Keys (DESIGN §4)::
+
+    name: fig4_cross_parallel_gripper     # optional; default: the file's stem
+    description: free text                # optional
+    expect: grasp                         # optional: the documented verdict (tests check it)
+    object: {shape: cross, params: {size: 0.04, thickness: 0.012}, pose: [x, y, theta]}
+    hand:   {type: parallel_gripper, params: {width: 0.05, ...}, pose: [x, y, phi]}
+    grid:   {resolution: [nx, ny, ntheta], coarse_levels: 2, max_refinements: 2,
+             sample_spacing: null, max_cells: 16777216}
+
+Every problem raises :class:`ConfigError` (one line: ``FILE: KEY = VALUE: what is allowed``); unknown
+keys are errors, never ignored. ``--set KEY=VALUE`` overrides use dotted keys and YAML values.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from typing import Any
+
+import yaml
+
+from .caging import VERDICTS, GridSpec, Scene, prepare
+from .hands import HANDS
+from .shapes import SHAPES
+from .spec import ParamError
+
+
+class ConfigError(ValueError):
+    """A user mistake in a config: the message names the file, the key, the value and what is allowed."""
+
+    def __init__(self, source: str, key: str, value: Any, allowed: str):
+        self.source, self.key, self.value, self.allowed = source, key, value, allowed
+        shown = "(missing)" if value is None else repr(value)
+        super().__init__(f"{source}: {key} = {shown}: {allowed}" if key else f"{source}: {allowed}")
+
+
+_TOP = {"name", "description", "expect", "object", "hand", "grid"}
+_OBJECT = {"shape", "params", "pose"}
+_HAND = {"type", "params", "pose"}
+_GRID = {"resolution", "coarse_levels", "max_refinements", "sample_spacing", "max_cells"}
+
+
+def read(path: str) -> dict:
+    """The raw mapping of a YAML config file (ConfigError if unreadable or not a mapping)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise ConfigError(path, "", None, "no such file") from None
+    except OSError as e:
+        raise ConfigError(path, "", None, f"cannot read: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(path, "", None, f"not valid YAML{where}: {getattr(e, 'problem', e)}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, "", None, "must be a YAML mapping with keys object, hand, grid")
+    return data
+
+
+def apply_overrides(data: dict, overrides: list[str], source: str) -> dict:
+    """``data`` with ``KEY=VALUE`` overrides applied (dotted keys, YAML values)."""
+    data = copy.deepcopy(data)
+    for item in overrides or []:
+        if "=" not in item:
+            raise ConfigError(source, item, None, "an override must look like KEY=VALUE, e.g. hand.params.width=0.05")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(source, key, text, "the value is not valid YAML") from None
+        parts = key.split(".")
+        node = data
+        for i, p in enumerate(parts[:-1]):
+            nxt = node.get(p) if isinstance(node, dict) else None
+            if nxt is None:
+                nxt = {}
+                node[p] = nxt
+            if not isinstance(nxt, dict):
+                raise ConfigError(source, ".".join(parts[:i + 1]), nxt, "is not a mapping, cannot set a key inside it")
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def _pose(source, key, value, default):
+    if value is None:
+        return default
+    ok = isinstance(value, (list, tuple)) and len(value) == 3 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+    if not ok:
+        raise ConfigError(source, key, value, "must be [x, y, theta] (m, m, rad)")
+    return tuple(float(v) for v in value)
+
+
+def _mapping(source, key, value, allowed_keys):
+    if value is None:
+        value = {}
+    if not isinstance(value, dict):
+        raise ConfigError(source, key, value, f"must be a mapping with keys {', '.join(sorted(allowed_keys))}")
+    for k in value:
+        if k not in allowed_keys:
+            raise ConfigError(source, f"{key}.{k}" if key else k, value[k],
+                              f"unknown key; allowed: {', '.join(sorted(allowed_keys))}")
+    return value
+
+
+def _int(source, key, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(source, key, value, f"must be an integer >= {minimum}")
+    return value
+
+
+def _grid(source, g: dict) -> GridSpec:
+    d = GridSpec()
+    levels = _int(source, "grid.coarse_levels", g.get("coarse_levels", d.coarse_levels), 0)
+    res = g.get("resolution", list(d.resolution))
+    f = 2 ** levels
+    if not (isinstance(res, (list, tuple)) and len(res) == 3 and all(
+            isinstance(n, int) and not isinstance(n, bool) and n >= 4 * f and n % f == 0 for n in res[:2])
+            and isinstance(res[2], int) and not isinstance(res[2], bool) and res[2] >= 1):
+        raise ConfigError(source, "grid.resolution", res,
+                          f"must be [nx, ny, ntheta]: nx, ny multiples of 2^coarse_levels = {f} and >= {4 * f}, "
+                          "ntheta an integer >= 1")
+    spacing = g.get("sample_spacing", d.sample_spacing)
+    if spacing is not None and (isinstance(spacing, bool) or not isinstance(spacing, (int, float))
+                                or not spacing > 0):
+        raise ConfigError(source, "grid.sample_spacing", spacing, "must be a positive length in metres, or null (auto)")
+    return GridSpec(
+        resolution=tuple(res),
+        coarse_levels=levels,
+        max_refinements=_int(source, "grid.max_refinements", g.get("max_refinements", d.max_refinements), 0),
+        sample_spacing=None if spacing is None else float(spacing),
+        max_cells=_int(source, "grid.max_cells", g.get("max_cells", d.max_cells), 1024),
+    )
+
+
+def scene_from_dict(data: dict, source: str = "<config>", name: str | None = None) -> Scene:
+    """Validate a config mapping and build its scene."""
+    _mapping(source, "", data, _TOP)
+    obj = _mapping(source, "object", data.get("object"), _OBJECT)
+    hand = _mapping(source, "hand", data.get("hand"), _HAND)
+    grid = _mapping(source, "grid", data.get("grid"), _GRID)
+
+    shape_name = obj.get("shape")
+    if shape_name not in SHAPES:
+        raise ConfigError(source, "object.shape", shape_name, f"unknown shape; allowed: {', '.join(SHAPES)}")
+    hand_name = hand.get("type")
+    if hand_name not in HANDS:
+        raise ConfigError(source, "hand.type", hand_name, f"unknown hand; allowed: {', '.join(HANDS)}")
+    try:
+        params = obj.get("params")
+        if params is not None and not isinstance(params, dict):
+            raise ParamError("params", params, "must be a mapping of shape parameters")
+        shape = SHAPES[shape_name].from_params(params, prefix="object.params.")
+        hparams = hand.get("params")
+        if hparams is not None and not isinstance(hparams, dict):
+            raise ParamError("hand.params", hparams, "must be a mapping of hand parameters")
+        hand_obj = HANDS[hand_name].from_params(hparams, prefix="hand.params.")
+    except ParamError as e:
+        key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
+        raise ConfigError(source, key, e.value, e.allowed) from None
+
+    expect = data.get("expect")
+    if expect is not None and expect not in VERDICTS:
+        raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
+    if "pose" not in obj:
+        raise ConfigError(source, "object.pose", None, "is required: [x, y, theta] of the object in the hand frame")
+    scene = Scene(
+        shape=shape,
+        pose=_pose(source, "object.pose", obj.get("pose"), None),
+        hand=hand_obj,
+        grid=_grid(source, grid),
+        hand_pose=_pose(source, "hand.pose", hand.get("pose"), (0.0, 0.0, 0.0)),
+        name=str(data.get("name") or name or "scene"),
+        expect=expect,
+        config=copy.deepcopy(data),
+    )
+    prep = prepare(scene)
+    if not prep.target.contains(prep.q):
+        lo, hi = prep.target.lower, prep.target.upper
+        raise ConfigError(source, "object.pose", list(scene.pose),
+                          f"outside the grid around the hand: x in [{lo[0]:.4g}, {hi[0]:.4g}], "
+                          f"y in [{lo[1]:.4g}, {hi[1]:.4g}] (m, world frame)")
+    return scene
+
+
+def load_scene(path: str, overrides: list[str] | None = None) -> Scene:
+    """Read, override and validate a config file."""
+    data = apply_overrides(read(path), overrides or [], path)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    return scene_from_dict(data, source=path, name=stem)

@@ -1,0 +1,180 @@
+"""Clearance of the object against the hand parts, and the certified cell bounds built from it.
+
+For a configuration ``q`` (object pose in the world/hand frame) and one set of hand parts ``H``:
+
+- ``obj(q)  = min_{p ∈ S} sdf_H(T_q p)`` over the object's boundary samples ``S`` (spacing ``h``);
+- ``out(q)  = min_k max_{r ∈ R_k} sdf_O(T_q⁻¹ r)`` over each part ``k``'s reference points ``R_k``;
+- ``in(q)   = min_k min_{r ∈ R_k} sdf_O(T_q⁻¹ r)``.
+
+**Certificate.** Let δ bound how far any object point moves between the cell centre and any
+configuration of the cell (:meth:`Grid.motion_bound`). SDFs are 1-Lipschitz and never overstate a
+distance, so for every ``q'`` in the cell:
+
+- ``obj - h/2 - δ > 0`` ⇒ no boundary point of ``O(q')`` lies in ``H``; and ``out - δ > 0`` ⇒ every part
+  has a point outside ``O(q')``. A part is connected and misses ``∂O(q')``, so it lies wholly outside
+  ``O(q')``: the cell is **certainly free**. Hence ``lower = min(obj - h/2, out) - δ``.
+- ``obj + δ < 0`` ⇒ a boundary point of ``O(q')`` lies inside ``H``; ``in + δ < 0`` ⇒ a point of a part
+  lies inside ``O(q')``: the cell is **certainly blocked**. Hence ``upper = min(obj, in) + δ``.
+- In addition every cell whose translation box is farther than the object's circumradius ``ρ`` from the
+  parts' bounding box is free: ``lower >= dist(box, bbox) - ρ``. This certifies the ``Qdist`` ring.
+
+Testing the hand's reference points against the object's SDF matters: an object can swallow a small
+part whole without any of its own boundary samples entering the part.
+
+The nominal clearance ``c = min(obj, out)`` (clipped to ``[lower, upper]``) feeds the continuous
+measures. Each evaluation costs ``M`` point-SDF evaluations of the hand (``M`` = samples) plus
+``4 × parts`` of the object, per part set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jax import lax
+
+from ..geometry import Parts
+
+CHUNKS = (256, 4096)  # configurations per jitted evaluation: few compiled shapes per scene structure
+EPS = 1e-7            # metres: allowance for float32 rounding at these scales, added to every certificate
+N_RAW = 6             # obj, out, in for rigid parts, then for rigid + soft parts
+_FAR = 1e6            # where inactive parts are moved (m)
+
+
+def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
+    """``[min_{p ∈ samples} sdf_parts(T p) for parts in part_sets]`` for poses ``cos, sin, tx, ty``
+    (each ``[C]``).
+
+    One ``lax.scan`` over the samples serves every part set and carries elementwise minima over the
+    configurations: for boxes the least squared outside distance and the deepest inside value (one
+    square root per configuration at the end: a point inside any box has zero outside distance), for
+    discs the least squared distance to each centre. Everything stays vectorised over configurations,
+    which XLA:CPU runs near its arithmetic peak (its fused reductions are an order of magnitude
+    slower)."""
+    far_box, far_disc = jnp.array([_FAR, _FAR, 0.0, 0.0]), jnp.array([_FAR, _FAR, 0.0])
+    boxes = [jnp.where(p.box_active[:, None], p.boxes, far_box) for p in part_sets]
+    discs = [jnp.where(p.disc_active[:, None], p.discs, far_disc) for p in part_sets]
+    n = c.shape[0]
+
+    def body(carry, p):
+        wx = c * p[0] - s * p[1] + tx
+        wy = s * p[0] + c * p[1] + ty
+        new = []
+        for (ins, sq, dsq), bx, dc in zip(carry, boxes, discs):
+            for k in range(bx.shape[0]):
+                qx = jnp.abs(wx - bx[k, 0]) - bx[k, 2]
+                qy = jnp.abs(wy - bx[k, 1]) - bx[k, 3]
+                ox, oy = jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)
+                sq = jnp.minimum(sq, ox * ox + oy * oy)
+                ins = jnp.minimum(ins, jnp.maximum(qx, qy))
+            dsq = tuple(jnp.minimum(dsq[k], (wx - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2) for k in range(dc.shape[0]))
+            new.append((ins, sq, dsq))
+        return tuple(new), None
+
+    inf = jnp.full((n,), jnp.inf, jnp.float32)
+    init = tuple((inf, inf, (inf,) * dc.shape[0]) for dc in discs)
+    final, _ = lax.scan(body, init, samples)
+    out = []
+    for (ins, sq, dsq), bx, dc in zip(final, boxes, discs):
+        val = jnp.where(ins < 0, ins, jnp.sqrt(sq)) if bx.shape[0] else inf
+        for k in range(dc.shape[0]):
+            val = jnp.minimum(val, jnp.sqrt(dsq[k]) - dc[k, 2])
+        out.append(val)
+    return out
+
+
+def _object_terms(shape, parts: Parts, c, s, tx, ty):
+    """``out`` and ``in`` (``[C]`` each): per part, the max / min of the object's SDF over the part's
+    reference points, then the min over active parts."""
+    refs = parts.reference_points()                      # [P, 4, 2]
+    rx, ry = refs[..., 0][..., None] - tx, refs[..., 1][..., None] - ty   # [P, 4, C]
+    local = jnp.stack([c * rx + s * ry, -s * rx + c * ry], -1)
+    d = shape.sdf(local)                                 # [P, 4, C]
+    hi, lo = d[:, 0], d[:, 0]
+    for j in range(1, d.shape[1]):
+        hi, lo = jnp.maximum(hi, d[:, j]), jnp.minimum(lo, d[:, j])
+    act = parts.active()[:, None]
+    hi, lo = jnp.where(act, hi, jnp.inf), jnp.where(act, lo, jnp.inf)
+    out, inn = jnp.full(c.shape, jnp.inf), jnp.full(c.shape, jnp.inf)
+    for k in range(d.shape[0]):
+        out, inn = jnp.minimum(out, hi[k]), jnp.minimum(inn, lo[k])
+    return out, inn
+
+
+@jax.jit
+def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs):
+    """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at world configurations
+    ``configs[C, d]`` (``d = 2``: x, y with θ = 0; ``d = 3``: x, y, θ) of the object, with the hand
+    (parts given in its own frame) placed at ``hand_pose = [x, y, φ]``. Pure and traceable."""
+    q = configs.T
+    theta = q[2] if q.shape[0] == 3 else jnp.zeros_like(q[0])
+    cp, sp = jnp.cos(hand_pose[2]), jnp.sin(hand_pose[2])
+    dx, dy = q[0] - hand_pose[0], q[1] - hand_pose[1]
+    tx, ty = cp * dx + sp * dy, -sp * dx + cp * dy          # object position in the hand frame
+    th = theta - hand_pose[2]
+    c, s = jnp.cos(th), jnp.sin(th)
+    obj_r, obj_soft = _hand_min_over_samples((rigid, soft), samples, c, s, tx, ty)
+    obj_s = jnp.minimum(obj_r, obj_soft)
+    out_r, in_r = _object_terms(shape, rigid, c, s, tx, ty)
+    out_s, in_s = _object_terms(shape, soft, c, s, tx, ty)
+    return jnp.stack([obj_r, out_r, in_r, obj_s, jnp.minimum(out_r, out_s), jnp.minimum(in_r, in_s)])
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    """Everything the clearance needs for one scene (parts in the hand frame, hand at ``hand_pose``)."""
+    shape: object
+    rigid: Parts
+    soft: Parts
+    hand_pose: jnp.ndarray        # [3] hand placement in the world
+    samples: jnp.ndarray          # [M, 2] object boundary samples (object frame), padded
+    spacing: float                # h (m)
+    radius: float                 # ρ: object circumradius about its origin (m)
+    bbox_rigid: np.ndarray        # [[xmin, ymin], [xmax, ymax]] of the rigid parts
+    bbox_all: np.ndarray          # … of rigid ∪ soft parts
+
+
+def evaluate(geom: Geometry, configs: np.ndarray, counter: dict | None = None) -> np.ndarray:
+    """Raw clearance terms ``[6, N]`` at ``configs[N, d]``, in fixed chunks (last one padded)."""
+    n = len(configs)
+    out = np.empty((N_RAW, n), np.float32)
+    chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
+    for s in range(0, n, chunk):
+        part = configs[s:s + chunk]
+        pad = chunk - len(part)
+        if pad:
+            part = np.concatenate([part, np.repeat(part[-1:], pad, 0)], 0)
+        res = raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose,
+                            jnp.asarray(part, jnp.float32))
+        out[:, s:s + chunk] = np.asarray(res)[:, :chunk - pad]
+    if counter is not None:
+        counter["configs"] = counter.get("configs", 0) + n
+        n_parts = geom.rigid.count + geom.soft.count
+        counter["sdf_evals"] = counter.get("sdf_evals", 0) + n * (len(geom.samples) * n_parts + 4 * n_parts)
+    return out
+
+
+def _box_distance(lo: np.ndarray, hi: np.ndarray, bbox: np.ndarray) -> np.ndarray:
+    """Distance between translation boxes ``[lo, hi]`` (``[N, 2]``) and one axis-aligned box."""
+    gap = np.maximum(np.maximum(bbox[0] - hi, lo - bbox[1]), 0.0)
+    return np.linalg.norm(gap, axis=-1)
+
+
+def bounds(geom: Geometry, raw: np.ndarray, centres: np.ndarray, half_widths: np.ndarray,
+           delta: float) -> np.ndarray:
+    """``[6, N]``: lower, nominal, upper clearance for rigid parts, then for rigid ∪ soft parts, of the
+    cells with ``centres[N, d]``, ``half_widths[d]`` and motion bound ``delta`` (0 for a point)."""
+    h2 = 0.5 * geom.spacing
+    t = centres[:, :2]
+    hw = half_widths[:2]
+    res = []
+    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], geom.bbox_rigid), (raw[3], raw[4], raw[5], geom.bbox_all)):
+        lower = np.minimum(obj - h2, out) - delta - EPS
+        lower = np.maximum(lower, _box_distance(t - hw, t + hw, bbox) - geom.radius - EPS)
+        upper = np.minimum(obj, inn) + delta + EPS
+        nominal = np.clip(np.minimum(obj, out), lower, upper)
+        res += [lower, nominal, upper]
+    return np.stack(res).astype(np.float32)

@@ -1,0 +1,79 @@
+"""Connectivity on grids: the bottleneck (max-min) fill, generic over the number of axes.
+
+``bottleneck_fill(c, start)`` returns, for every cell, the best value over face-connected cell paths
+from a seed of the smallest ``c`` along the path (a widest-path / minimax problem); ``start`` holds
+``c`` on the seeds and ``-inf`` elsewhere (:func:`seeded`). Thresholding it gives flood fills:
+``fill >= τ`` is the set reachable from the seeds through cells with ``c >= τ``. Any ``start`` between
+the seeded array and the true fill (a *warm start*, e.g. ``0`` on cells known to be reachable through
+positive cells) converges to the same fill, in fewer passes.
+With the certified lower/upper clearances this yields the under-/over-approximated components; with
+the nominal clearance, the escape clearance.
+
+It iterates directional sweeps (forward and backward along every axis, periodic axes wrapping) until
+nothing changes — never a fixed number of passes, which would under-merge long corridors. Each sweep
+is a ``lax.scan`` over one axis of ``x = max(x, min(c, x_prev))``. ``stop`` lets a caller end early as
+soon as the answer it needs is known (``fill > stop_above`` somewhere in ``stop``).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+
+def _sweep(w, c, axis: int, reverse: bool, periodic: bool):
+    wt = jnp.moveaxis(w, axis, 0)
+    ct = jnp.moveaxis(c, axis, 0)
+    if reverse:
+        wt, ct = wt[::-1], ct[::-1]
+    init = wt[-1] if periodic else jnp.full(wt.shape[1:], -jnp.inf, wt.dtype)
+
+    def step(carry, x):
+        wi, ci = x
+        new = jnp.maximum(wi, jnp.minimum(ci, carry))
+        return new, new
+
+    _, out = lax.scan(step, init, (wt, ct))
+    if reverse:
+        out = out[::-1]
+    return jnp.moveaxis(out, 0, axis)
+
+
+def seeded(c, seed):
+    """The start of a fill from the cells where ``seed`` is True."""
+    return jnp.where(seed, c, -jnp.inf)
+
+
+@partial(jax.jit, static_argnames=("periodic",))
+def bottleneck_fill(c, start, stop, stop_above, periodic: tuple[bool, ...]):
+    """Converged max-min fill of ``c`` from ``start`` (see the module docstring).
+
+    ``stop`` (bool mask) and ``stop_above`` (scalar): end as soon as some cell of ``stop`` has a value
+    ``> stop_above`` (pass ``+inf`` to always converge). Returns ``(fill, passes, converged)``; cells not
+    reached hold ``-inf``.
+    """
+    w0 = start
+
+    def one_pass(w):
+        for axis, per in enumerate(periodic):
+            w = _sweep(w, c, axis, False, per)
+            w = _sweep(w, c, axis, True, per)
+        return w
+
+    def done(w):
+        return jnp.any(stop & (w > stop_above))
+
+    def cond(state):
+        w, prev_changed, _ = state
+        return prev_changed & ~done(w)
+
+    def body(state):
+        w, _, n = state
+        w2 = one_pass(w)
+        return w2, jnp.any(w2 != w), n + 1
+
+    w, changed, passes = lax.while_loop(cond, body, (w0, jnp.bool_(True), jnp.int32(0)))
+    return w, passes, ~changed

@@ -1,0 +1,60 @@
+"""The hand contract (DESIGN §2).
+
+A hand family is a frozen dataclass registered as a pytree. Float parameters are array leaves (so a
+sweep can ``vmap`` over them); structural ones (counts) are static metadata. It provides
+``rigid_parts()`` and ``soft_parts()`` as :class:`~cagejax.geometry.Parts` in the hand frame, both
+traceable, and ``check(prefix)`` for constraints between parameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar, Mapping
+
+import jax
+import jax.numpy as jnp
+
+from ..geometry import Parts
+from ..spec import Param, coerce_params
+
+
+def pytree_hand(static: tuple[str, ...] = ()):
+    """Decorator: frozen dataclass, fields in ``static`` are metadata, the others array leaves."""
+    def wrap(cls):
+        cls = dataclasses.dataclass(frozen=True)(cls)
+        names = [f.name for f in dataclasses.fields(cls)]
+        return jax.tree_util.register_dataclass(
+            cls, data_fields=[n for n in names if n not in static], meta_fields=list(static))
+    return wrap
+
+
+class Hand:
+    name: ClassVar[str]
+    PARAMS: ClassVar[Mapping[str, Param]]
+    STATIC: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def from_params(cls, params: Mapping | None, prefix: str = "") -> "Hand":
+        """Checked construction from a config mapping; errors name ``prefix + key``."""
+        values = coerce_params(cls.PARAMS, params, prefix)
+        hand = cls.build(**values)
+        hand.check(prefix)
+        return hand
+
+    @classmethod
+    def build(cls, **values) -> "Hand":
+        kw = {k: (v if k in cls.STATIC else jnp.float32(v)) for k, v in values.items()}
+        return cls(**kw)
+
+    def check(self, prefix: str = "") -> None:
+        """Raise ParamError for inconsistent parameter combinations (host-side)."""
+
+    def rigid_parts(self) -> Parts:
+        raise NotImplementedError
+
+    def soft_parts(self) -> Parts:
+        raise NotImplementedError
+
+    def params(self) -> dict:
+        return {f.name: (getattr(self, f.name) if f.name in self.STATIC else float(getattr(self, f.name)))
+                for f in dataclasses.fields(self)}

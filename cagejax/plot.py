@@ -1,0 +1,100 @@
+"""Drawings of a check: the workspace (hand and object) and C-space slices. Functions return
+matplotlib figures/axes and never write files (the caller decides where pictures go)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+# colour-blind-safe (Okabe–Ito)
+RIGID = "#555555"
+SOFT = "#E69F00"
+OBJECT = "#0072B2"
+ICS = "#009E73"
+ESCAPE = "#D55E00"
+
+
+def _axes(ax):
+    import matplotlib.pyplot as plt
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 5))
+    return ax
+
+
+def draw_parts(ax, parts, pose=(0.0, 0.0, 0.0), color=RIGID, alpha=1.0, zorder=1):
+    """Draw the active boxes and discs of :class:`~cagejax.geometry.Parts` placed at ``pose``."""
+    from matplotlib.patches import Circle, Polygon
+
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    rot = np.array([[c, -s], [s, c]])
+    for row, act in zip(np.asarray(parts.boxes), np.asarray(parts.box_active)):
+        if act:
+            cx, cy, hx, hy = row
+            corners = np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])
+            ax.add_patch(Polygon(corners @ rot.T + pose[:2], closed=True, fc=color, ec="none", alpha=alpha,
+                                 zorder=zorder))
+    for row, act in zip(np.asarray(parts.discs), np.asarray(parts.disc_active)):
+        if act:
+            centre = rot @ row[:2] + np.asarray(pose[:2])
+            ax.add_patch(Circle(centre, row[2], fc=color, ec="none", alpha=alpha, zorder=zorder))
+
+
+def draw_scene(scene, ax=None, title: str | None = None):
+    """The hand (soft parts under rigid parts) with the object at ``q_obj``, in metres."""
+    from matplotlib.patches import Polygon
+
+    ax = _axes(ax)
+    hp = np.asarray(scene.hand_pose, float)
+    draw_parts(ax, scene.hand.soft_parts(), hp, SOFT, 0.9, 1)
+    draw_parts(ax, scene.hand.rigid_parts(), hp, RIGID, 1.0, 2)
+    c, s = np.cos(hp[2]), np.sin(hp[2])
+    x, y = hp[:2] + np.array([[c, -s], [s, c]]) @ np.asarray(scene.pose[:2])
+    th = hp[2] + scene.pose[2]
+    out = scene.shape.outline()
+    ct, st = np.cos(th), np.sin(th)
+    ax.add_patch(Polygon(out @ np.array([[ct, st], [-st, ct]]) + [x, y], closed=True, fc=OBJECT, ec="black",
+                         lw=0.5, alpha=0.6, zorder=3))
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or scene.name)
+    return ax
+
+
+def cspace_slice(result, theta_index: int | None = None, ax=None, title: str | None = None):
+    """One θ slice of the C-space of a finished check: certainly blocked (grey), the rigid cage
+    component of ``q_obj`` (green), the part of it free of the soft parts too (orange) and ``q_obj``."""
+    from matplotlib.colors import ListedColormap
+
+    cs = result.cspace
+    if cs is None:
+        raise ValueError("the result keeps no C-space fields: run check(scene, keep_fields=True)")
+    ax = _axes(ax)
+    g = cs.grid
+    lo_r, _, hi_r, lo_s = cs.fields[0], cs.fields[1], cs.fields[2], cs.fields[3]
+    if g.ndim == 3:
+        if theta_index is None:
+            theta_index = int(np.argmax(cs.grid.cells_containing(cs.q_obj).any(axis=(0, 1))))
+        sl = (slice(None), slice(None), theta_index)
+        theta = g.lower[2] + (theta_index + 0.5) * g.cell_size[2]
+    else:
+        sl, theta = (slice(None), slice(None)), None
+    cls = np.zeros(g.shape[:2], int)                        # 0 free/unknown-outside
+    cls[(hi_r[sl] < 0)] = 1                                 # certainly blocked by rigid parts
+    cls[cs.component_over[sl]] = 2                          # over-approximated cage component
+    cls[cs.component_over[sl] & (lo_s[sl] > 0)] = 3         # … certainly free of soft parts too
+    cmap = ListedColormap(["#FFFFFF", "#BBBBBB", ICS, SOFT])
+    ext = [g.lower[0], g.upper[0], g.lower[1], g.upper[1]]
+    ax.imshow(cls.T, origin="lower", extent=ext, cmap=cmap, vmin=0, vmax=3, interpolation="nearest")
+    ax.plot(cs.q_obj[0], cs.q_obj[1], "k+", ms=10, mew=2)
+    from matplotlib.patches import Patch
+    ax.legend(handles=[Patch(fc="#BBBBBB", label="blocked by rigid parts"),
+                       Patch(fc=ICS, label="cage component of q_obj"),
+                       Patch(fc=SOFT, label="… free of soft parts too"),
+                       Patch(fc="white", ec="0.7", label="free or boundary")],
+              loc="upper right", fontsize=7, framealpha=0.9)
+    ax.set_xlabel("object x (m)")
+    ax.set_ylabel("object y (m)")
+    t = title or (f"C-space, θ = {np.degrees(theta):.1f}°" if theta is not None else "C-space (θ dropped: symmetric)")
+    ax.set_title(t)
+    return ax
