@@ -199,30 +199,63 @@ def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, counter: dict) -> np
     return _cl.bounds(geom, raw, centres, grid.half_widths(), grid.motion_bound(geom.radius))
 
 
-def _fill(c, start, stop, stop_above, grid: Grid, stats: dict):
-    w, passes, _ = bottleneck_fill(jnp.asarray(c), jnp.asarray(start, jnp.float32), jnp.asarray(stop),
-                                   jnp.float32(stop_above), periodic=grid.periodic)
+def _crop(region, grid: Grid, multiple: int = 8):
+    """Slices of the translation axes around ``region`` (one cell of margin, sizes rounded up to a
+    multiple of ``multiple`` to keep the jitted shapes few), or None if it touches the outer ring."""
+    if region is None or np.any(region & grid.outer_ring()):
+        return None
+    t = grid.translation_axes
+    out = []
+    for a in range(t):
+        other = tuple(b for b in range(grid.ndim) if b != a)
+        idx = np.nonzero(region.any(axis=other))[0]
+        if len(idx) == 0:
+            return None
+        n = grid.shape[a]
+        lo, hi = max(idx[0] - 1, 0), min(idx[-1] + 2, n)
+        size = min(n, -(-(hi - lo) // multiple) * multiple)
+        hi = min(lo + size, n)
+        lo = hi - size
+        out.append(slice(lo, hi))
+    return tuple(out) + (slice(None),) * (grid.ndim - t)
+
+
+def _fill(c, start, stop, stop_above, grid: Grid, stats: dict, region=None):
+    """Bottleneck fill; with ``region`` (a superset of every cell the fill can reach, e.g. the
+    coarser level's ``K⁺``), only on the box around it: the result is the same."""
+    box = _crop(region, grid)
+    sub = (lambda a: a[box]) if box is not None else (lambda a: a)
+    c = np.asarray(c)
+    dtype = c.dtype if c.dtype == bool else np.float32
+    w, passes, _ = bottleneck_fill(jnp.asarray(sub(c), dtype), jnp.asarray(sub(start), dtype),
+                                   jnp.asarray(sub(stop)), jnp.asarray(stop_above, dtype), periodic=grid.periodic)
     stats["fill_passes"] = stats.get("fill_passes", 0) + int(passes)
-    return np.asarray(w)
+    if box is None:
+        return np.asarray(w)
+    full = np.full(grid.shape, False if dtype == bool else -np.inf, dtype)
+    full[box] = np.asarray(w)
+    return full
 
 
-def _analyse(fields, grid: Grid, q, interference, known_under, stats):
+def _analyse(fields, grid: Grid, q, interference, known_under, region, stats):
     """Certain conditions at one level. ``known_under``: cells already known to be in ``K⁻`` (the
     upsampled ``K⁻`` of the coarser level: children of free cells are free and stay connected), used
-    as extra seeds — the thresholded fills are the same, in fewer passes."""
+    as extra seeds — the thresholded fills are the same, in fewer passes. ``region``: the upsampled
+    ``K⁺`` of the coarser level (``K⁺`` only shrinks under refinement), or None."""
     lo_r, _, hi_r, lo_s, _, hi_s = fields
     outer = grid.outer_ring()
     seed = grid.cells_containing(q) | known_under
-    w_hi = _fill(hi_r, np.where(seed, hi_r, -np.inf), outer, np.inf, grid, stats)
-    k_over = w_hi >= 0
+    never = np.zeros(grid.shape, bool)
+    passable = hi_r >= 0                         # not certainly blocked
+    k_over = _fill(passable, seed & passable, never, False, grid, stats, region)
     reach_over = bool(np.any(k_over & outer))
     soft_true = not bool(np.any(k_over & (hi_s >= 0)))
     caged = True if (interference is False and not reach_over) else None
     soft = True if soft_true else None
     k_under = known_under
     if caged is None or soft is None:
-        w_lo = _fill(lo_r, np.where(seed, lo_r, -np.inf), outer, 0.0, grid, stats)
-        k_under = (w_lo > 0) | known_under
+        free = lo_r > 0                          # certainly free
+        k_under = _fill(free, seed & free, outer, False, grid, stats, region) | known_under
         escapes = bool(np.any(k_under & outer))
         if escapes:
             caged, soft = False, False       # Qdist cells are certainly free of every part
@@ -258,9 +291,10 @@ def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     refinements = 0
     per_level = []
     k_under = np.zeros(grid.shape, bool)
+    region = None
     while True:
         t0 = time.perf_counter()
-        caged, soft, k_over, k_under = _analyse(fields, grid, q, interference, k_under, stats)
+        caged, soft, k_over, k_under = _analyse(fields, grid, q, interference, k_under, region, stats)
         t_fill += time.perf_counter() - t0
         at_target = level >= spec.coarse_levels
         certain = verdict_of(interference, caged, soft) != "unknown"
@@ -279,6 +313,7 @@ def check(scene: Scene, keep_fields: bool = True) -> CageResult:
         t0 = time.perf_counter()
         idx = children(grid, refine)
         k_under = upsample(k_under)
+        region = upsample(k_over)
         grid = grid.refined()
         fields = np.stack([upsample(f) for f in fields]).reshape(6, -1)
         fields[:, idx] = _evaluate_cells(geom, grid, idx, counter)
@@ -292,7 +327,7 @@ def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
     # their nominal fill value
     start = np.where(seed, fields[1], np.where(k_under, 0.0, -np.inf))
-    w_nom = _fill(fields[1], start, outer, np.inf, grid, stats)
+    w_nom = _fill(fields[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats)
     t_fill += time.perf_counter() - t0
     k_nom = w_nom >= 0
     enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))

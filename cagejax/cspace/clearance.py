@@ -76,7 +76,7 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
 
     inf = jnp.full((n,), jnp.inf, jnp.float32)
     init = tuple((inf, inf, (inf,) * dc.shape[0]) for dc in discs)
-    final, _ = lax.scan(body, init, samples)
+    final, _ = lax.scan(body, init, samples, unroll=4)
     out = []
     for (ins, sq, dsq), bx, dc in zip(final, boxes, discs):
         val = jnp.where(ins < 0, ins, jnp.sqrt(sq)) if bx.shape[0] else inf
@@ -91,8 +91,7 @@ def _object_terms(shape, parts: Parts, c, s, tx, ty):
     reference points, then the min over active parts."""
     refs = parts.reference_points()                      # [P, 4, 2]
     rx, ry = refs[..., 0][..., None] - tx, refs[..., 1][..., None] - ty   # [P, 4, C]
-    local = jnp.stack([c * rx + s * ry, -s * rx + c * ry], -1)
-    d = shape.sdf(local)                                 # [P, 4, C]
+    d = shape.sdf_xy(c * rx + s * ry, -s * rx + c * ry)   # [P, 4, C]
     hi, lo = d[:, 0], d[:, 0]
     for j in range(1, d.shape[1]):
         hi, lo = jnp.maximum(hi, d[:, j]), jnp.minimum(lo, d[:, j])

@@ -13,6 +13,9 @@ It iterates directional sweeps (forward and backward along every axis, periodic 
 nothing changes — never a fixed number of passes, which would under-merge long corridors. Each sweep
 is a ``lax.scan`` over one axis of ``x = max(x, min(c, x_prev))``. ``stop`` lets a caller end early as
 soon as the answer it needs is known (``fill > stop_above`` somewhere in ``stop``).
+
+The same code runs on boolean arrays (max = or, min = and, lowest = False): a plain flood fill of
+the passable cells ``c``, with a quarter of the memory traffic, for callers that only threshold.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ def _sweep(w, c, axis: int, reverse: bool, periodic: bool):
     ct = jnp.moveaxis(c, axis, 0)
     if reverse:
         wt, ct = wt[::-1], ct[::-1]
-    init = wt[-1] if periodic else jnp.full(wt.shape[1:], -jnp.inf, wt.dtype)
+    init = wt[-1] if periodic else jnp.full(wt.shape[1:], _lowest(wt.dtype), wt.dtype)
 
     def step(carry, x):
         wi, ci = x
@@ -42,9 +45,13 @@ def _sweep(w, c, axis: int, reverse: bool, periodic: bool):
     return jnp.moveaxis(out, 0, axis)
 
 
+def _lowest(dtype):
+    return False if dtype == jnp.bool_ else -jnp.inf
+
+
 def seeded(c, seed):
     """The start of a fill from the cells where ``seed`` is True."""
-    return jnp.where(seed, c, -jnp.inf)
+    return jnp.where(seed, c, _lowest(c.dtype))
 
 
 @partial(jax.jit, static_argnames=("periodic",))

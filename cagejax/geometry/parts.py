@@ -53,8 +53,9 @@ class Parts:
     def sdf_each(self, p: Array) -> Array:
         """SDF of every part at ``p[..., 2]`` (hand frame): ``[..., count]``, +inf for inactive parts."""
         b, d = self.boxes, self.discs
-        vb = _sdf.box(p[..., None, :] - b[:, :2], b[:, 2:4])
-        vd = _sdf.disc(p[..., None, :] - d[:, :2], d[:, 2])
+        x, y = p[..., None, 0], p[..., None, 1]
+        vb = _sdf.box_xy(x - b[:, 0], y - b[:, 1], b[:, 2], b[:, 3])
+        vd = _sdf.disc_xy(x - d[:, 0], y - d[:, 1], d[:, 2])
         return jnp.where(self.active(), jnp.concatenate([vb, vd], -1), jnp.inf)
 
     def sdf(self, p: Array) -> Array:

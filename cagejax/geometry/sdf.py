@@ -57,34 +57,34 @@ def apply_inverse_pose(pose: Array, p: Array) -> Array:
 
 
 # --- primitives --------------------------------------------------------------------------------
+# Each primitive is implemented on separate coordinate arrays (``*_xy``): XLA:CPU runs such
+# elementwise code several times faster than code on a trailing axis of size 2. The ``p[..., 2]``
+# forms are thin wrappers.
 
-def disc(p: Array, radius: Array) -> Array:
+def _norm_xy(x: Array, y: Array) -> Array:
+    sq = x * x + y * y
+    pos = sq > 0.0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+
+
+def disc_xy(x: Array, y: Array, radius: Array) -> Array:
     """Exact SDF of a disc of ``radius`` centred at the origin."""
-    return safe_norm(p) - radius
+    return _norm_xy(x, y) - radius
 
 
-def ring(p: Array, inner_radius: Array, outer_radius: Array) -> Array:
-    """Exact SDF of an annulus ``inner_radius <= |p| <= outer_radius``."""
-    mid = 0.5 * (inner_radius + outer_radius)
-    return jnp.abs(safe_norm(p) - mid) - 0.5 * (outer_radius - inner_radius)
+def box_xy(x: Array, y: Array, hx: Array, hy: Array) -> Array:
+    """Exact SDF of the axis-aligned box ``|x| <= hx, |y| <= hy``."""
+    qx, qy = jnp.abs(x) - hx, jnp.abs(y) - hy
+    return _norm_xy(jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)) + jnp.minimum(jnp.maximum(qx, qy), 0.0)
 
 
-def box(p: Array, half_size: Array) -> Array:
-    """Exact SDF of the axis-aligned box ``|x| <= hx, |y| <= hy`` (``half_size = [hx, hy]``)."""
-    q = jnp.abs(p) - half_size
-    outside = safe_norm(jnp.maximum(q, 0.0))
-    inside = jnp.minimum(jnp.maximum(q[..., 0], q[..., 1]), 0.0)
-    return outside + inside
-
-
-def polygon(p: Array, vertices: Array) -> Array:
+def polygon_xy(px: Array, py: Array, vertices: Array) -> Array:
     """Exact SDF of a simple polygon with ``vertices[N, 2]`` (either orientation).
 
     The magnitude is the distance to the nearest edge, the sign comes from the crossing-number rule.
-    A ``lax.scan`` over the edges keeps every step elementwise over the points (fast on CPU, any
-    number of vertices, one square root per point).
+    A ``lax.scan`` over the edges keeps every step elementwise over the points (any number of
+    vertices, one square root per point).
     """
-    px, py = p[..., 0], p[..., 1]
     edges = jnp.concatenate([vertices, jnp.roll(vertices, -1, axis=0)], 1)
 
     def body(carry, e):
@@ -106,7 +106,7 @@ def polygon(p: Array, vertices: Array) -> Array:
     return jnp.where(inside, -d, d)
 
 
-def ellipse_bound(p: Array, a: Array, b: Array) -> Array:
+def ellipse_bound_xy(x: Array, y: Array, a: Array, b: Array) -> Array:
     """A 1-Lipschitz signed bound for the ellipse ``(x/a)^2 + (y/b)^2 <= 1``.
 
     ``min(a, b) * (r - 1)`` with ``r = |(x/a, y/b)|``: its gradient has norm
@@ -114,8 +114,30 @@ def ellipse_bound(p: Array, a: Array, b: Array) -> Array:
     the exact SDF, so ``|bound| <= |exact|``. It is exact for a circle; for an elongated ellipse it
     underestimates the distance near the ends of the major axis by at most the factor ``b/a``.
     """
-    r = safe_norm(jnp.stack([p[..., 0] / a, p[..., 1] / b], -1))
-    return jnp.minimum(a, b) * (r - 1.0)
+    return jnp.minimum(a, b) * (_norm_xy(x / a, y / b) - 1.0)
+
+
+def ring(p: Array, inner_radius: Array, outer_radius: Array) -> Array:
+    """Exact SDF of an annulus ``inner_radius <= |p| <= outer_radius``."""
+    mid = 0.5 * (inner_radius + outer_radius)
+    return jnp.abs(safe_norm(p) - mid) - 0.5 * (outer_radius - inner_radius)
+
+
+def disc(p: Array, radius: Array) -> Array:
+    return disc_xy(p[..., 0], p[..., 1], radius)
+
+
+def box(p: Array, half_size: Array) -> Array:
+    """Exact SDF of the axis-aligned box with ``half_size = [hx, hy]``."""
+    return box_xy(p[..., 0], p[..., 1], half_size[..., 0], half_size[..., 1])
+
+
+def polygon(p: Array, vertices: Array) -> Array:
+    return polygon_xy(p[..., 0], p[..., 1], vertices)
+
+
+def ellipse_bound(p: Array, a: Array, b: Array) -> Array:
+    return ellipse_bound_xy(p[..., 0], p[..., 1], a, b)
 
 
 # --- combinators -------------------------------------------------------------------------------

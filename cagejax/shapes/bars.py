@@ -71,11 +71,11 @@ def _make(kind: str):
             return cls(jnp.asarray(_outline(kind, size, thickness), jnp.float32),
                        jnp.asarray(_bars(kind, size, thickness), jnp.float32))
 
-        def sdf(self, p):
+        def sdf_xy(self, x, y):
             b = self.bars
-            val = _sdf.box(p - b[0, :2], b[0, 2:])
+            val = _sdf.box_xy(x - b[0, 0], y - b[0, 1], b[0, 2], b[0, 3])
             for k in range(1, b.shape[0]):
-                val = jnp.minimum(val, _sdf.box(p - b[k, :2], b[k, 2:]))
+                val = jnp.minimum(val, _sdf.box_xy(x - b[k, 0], y - b[k, 1], b[k, 2], b[k, 3]))
             return val
 
     Bar.__name__ = Bar.__qualname__ = f"{kind.capitalize() if kind == 'cross' else kind}Shape"

@@ -3,7 +3,8 @@
 A shape is a frozen dataclass registered as a pytree: its array fields are leaves, so the engine can
 pass it through ``jit``. Every shape provides
 
-- ``sdf(p)``: exact (or exactly bounded, see :mod:`cagejax.geometry.sdf`) signed distance, metres;
+- ``sdf_xy(x, y)``: exact (or exactly bounded, see :mod:`cagejax.geometry.sdf`) signed distance in
+  metres at points with coordinate arrays ``x, y`` (``sdf(p)`` takes ``p[..., 2]``);
 - ``boundary_samples(spacing)``: host array ``[M, 2]``, every boundary point within ``spacing/2``;
 - ``circumradius()``: largest distance of a point of the shape from its origin (m);
 - ``symmetry()``: order ``k`` of its rotational symmetry about the origin (``0`` = every rotation);
@@ -37,8 +38,11 @@ class Shape:
     def build(cls, **params) -> "Shape":  # pragma: no cover - every shape overrides
         raise NotImplementedError
 
-    def sdf(self, p):
+    def sdf_xy(self, x, y):
         raise NotImplementedError
+
+    def sdf(self, p):
+        return self.sdf_xy(p[..., 0], p[..., 1])
 
     def boundary_samples(self, spacing: float) -> np.ndarray:
         raise NotImplementedError
@@ -64,8 +68,8 @@ class PolygonShape(Shape):
 
     vertices: jnp.ndarray
 
-    def sdf(self, p):
-        return _sdf.polygon(p, self.vertices)
+    def sdf_xy(self, x, y):
+        return _sdf.polygon_xy(x, y, self.vertices)
 
     def boundary_samples(self, spacing: float) -> np.ndarray:
         return sampling.polyline(np.asarray(self.vertices), spacing)

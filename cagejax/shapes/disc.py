@@ -21,8 +21,8 @@ class Disc(Shape):
     def build(cls, radius):
         return cls(jnp.float32(radius))
 
-    def sdf(self, p):
-        return _sdf.disc(p, self.radius)
+    def sdf_xy(self, x, y):
+        return _sdf.disc_xy(x, y, self.radius)
 
     def boundary_samples(self, spacing):
         r = float(self.radius)

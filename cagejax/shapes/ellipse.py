@@ -24,8 +24,8 @@ class Ellipse(Shape):
     def build(cls, a, b):
         return cls(jnp.float32(a), jnp.float32(b))
 
-    def sdf(self, p):
-        return _sdf.ellipse_bound(p, self.a, self.b)
+    def sdf_xy(self, x, y):
+        return _sdf.ellipse_bound_xy(x, y, self.a, self.b)
 
     def boundary_samples(self, spacing):
         return sampling.ellipse(float(self.a), float(self.b), spacing)

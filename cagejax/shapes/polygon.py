@@ -72,5 +72,5 @@ class Rectangle(PolygonShape):
         w, h = width / 2, height / 2
         return cls(jnp.asarray([[-w, -h], [w, -h], [w, h], [-w, h]], jnp.float32))
 
-    def sdf(self, p):
-        return _sdf.box(p, self.vertices[2])     # exact; vertices[2] = (width/2, height/2)
+    def sdf_xy(self, x, y):
+        return _sdf.box_xy(x, y, self.vertices[2, 0], self.vertices[2, 1])   # exact; vertices[2] = (w/2, h/2)
