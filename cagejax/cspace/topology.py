@@ -28,20 +28,35 @@ from jax import lax
 
 
 def _sweep(w, c, axis: int, reverse: bool, periodic: bool):
+    """One directional sweep of ``x = max(x, min(c, x_prev))`` along ``axis``.
+
+    Leading axes: an in-place ``fori_loop`` over slices. The last (contiguous) axis: a ``lax.scan``
+    over the transposed array, reversed natively. (Both are the fastest variants measured on
+    XLA:CPU; a periodic axis starts from the value at its other end.)"""
+    n = w.shape[axis]
+    if axis < w.ndim - 1:
+        def body(k, w):
+            i = n - 1 - k if reverse else k
+            j = i + 1 if reverse else i - 1
+            j = j % n if periodic else j
+            prev = lax.dynamic_index_in_dim(w, j, axis, keepdims=True)
+            cur = lax.dynamic_index_in_dim(w, i, axis, keepdims=True)
+            ci = lax.dynamic_index_in_dim(c, i, axis, keepdims=True)
+            return lax.dynamic_update_index_in_dim(w, jnp.maximum(cur, jnp.minimum(ci, prev)), i, axis)
+        return lax.fori_loop(0 if periodic else 1, n, body, w)
     wt = jnp.moveaxis(w, axis, 0)
     ct = jnp.moveaxis(c, axis, 0)
-    if reverse:
-        wt, ct = wt[::-1], ct[::-1]
-    init = wt[-1] if periodic else jnp.full(wt.shape[1:], _lowest(wt.dtype), wt.dtype)
+    if periodic:
+        init = wt[0] if reverse else wt[-1]
+    else:
+        init = jnp.full(wt.shape[1:], _lowest(wt.dtype), wt.dtype)
 
     def step(carry, x):
         wi, ci = x
         new = jnp.maximum(wi, jnp.minimum(ci, carry))
         return new, new
 
-    _, out = lax.scan(step, init, (wt, ct))
-    if reverse:
-        out = out[::-1]
+    _, out = lax.scan(step, init, (wt, ct), reverse=reverse)
     return jnp.moveaxis(out, 0, axis)
 
 
