@@ -42,41 +42,48 @@ CHUNKS = (256, 4096)  # configurations per jitted evaluation: few compiled shape
 EPS = 1e-7            # metres: allowance for float32 rounding at these scales, added to every certificate
 N_RAW = 6             # obj, out, in for rigid parts, then for rigid + soft parts
 _FAR = 1e6            # where inactive parts are moved (m)
+_BLOCK = 16           # boundary samples per scan step (sample counts are padded to a multiple of 64)
 
 
 def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     """``[min_{p ∈ samples} sdf_parts(T p) for parts in part_sets]`` for poses ``cos, sin, tx, ty``
     (each ``[C]``).
 
-    One ``lax.scan`` over the samples serves every part set and carries elementwise minima over the
-    configurations: for boxes the least squared outside distance and the deepest inside value (one
-    square root per configuration at the end: a point inside any box has zero outside distance), for
-    discs the least squared distance to each centre. Everything stays vectorised over configurations,
-    which XLA:CPU runs near its arithmetic peak (its fused reductions are an order of magnitude
-    slower)."""
+    One ``lax.scan`` over blocks of ``_BLOCK`` samples serves every part set and carries elementwise
+    minima over the configurations: for boxes the least squared outside distance and the deepest
+    inside value (one square root per configuration at the end: a point inside any box has zero
+    outside distance), for discs the least squared distance to each centre. Everything stays
+    vectorised over configurations, and a block's rows are folded elementwise: XLA:CPU's fused
+    reductions are an order of magnitude slower, and blocks make larger fusions than single samples
+    (1.5x faster, measured)."""
     far_box, far_disc = jnp.array([_FAR, _FAR, 0.0, 0.0]), jnp.array([_FAR, _FAR, 0.0])
     boxes = [jnp.where(p.box_active[:, None], p.boxes, far_box) for p in part_sets]
     discs = [jnp.where(p.disc_active[:, None], p.discs, far_disc) for p in part_sets]
     n = c.shape[0]
 
-    def body(carry, p):
-        wx = c * p[0] - s * p[1] + tx
-        wy = s * p[0] + c * p[1] + ty
+    def body(carry, blk):                                  # blk: [K, 2] samples
+        wx = c * blk[:, 0:1] - s * blk[:, 1:2] + tx            # [K, C]
+        wy = s * blk[:, 0:1] + c * blk[:, 1:2] + ty
         new = []
         for (ins, sq, dsq), bx, dc in zip(carry, boxes, discs):
+            bi = bs = None
             for k in range(bx.shape[0]):
                 qx = jnp.abs(wx - bx[k, 0]) - bx[k, 2]
                 qy = jnp.abs(wy - bx[k, 1]) - bx[k, 3]
                 ox, oy = jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)
-                sq = jnp.minimum(sq, ox * ox + oy * oy)
-                ins = jnp.minimum(ins, jnp.maximum(qx, qy))
-            dsq = tuple(jnp.minimum(dsq[k], (wx - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2) for k in range(dc.shape[0]))
+                a, b = ox * ox + oy * oy, jnp.maximum(qx, qy)
+                bs, bi = (a, b) if bs is None else (jnp.minimum(bs, a), jnp.minimum(bi, b))
+            dd = [(wx - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2 for k in range(dc.shape[0])]
+            for r in range(wx.shape[0]):                       # fold the block's rows elementwise
+                if bs is not None:
+                    sq, ins = jnp.minimum(sq, bs[r]), jnp.minimum(ins, bi[r])
+                dsq = tuple(jnp.minimum(dsq[k], dd[k][r]) for k in range(len(dd)))
             new.append((ins, sq, dsq))
         return tuple(new), None
 
     inf = jnp.full((n,), jnp.inf, jnp.float32)
     init = tuple((inf, inf, (inf,) * dc.shape[0]) for dc in discs)
-    final, _ = lax.scan(body, init, samples, unroll=4)
+    final, _ = lax.scan(body, init, samples.reshape(-1, _BLOCK, 2))
     out = []
     for (ins, sq, dsq), bx, dc in zip(final, boxes, discs):
         val = jnp.where(ins < 0, ins, jnp.sqrt(sq)) if bx.shape[0] else inf
