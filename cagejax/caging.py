@@ -325,8 +325,9 @@ def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     outer = grid.outer_ring()
     seed = grid.cells_containing(q)
     # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
-    # their nominal fill value
-    start = np.where(seed, fields[1], np.where(k_under, 0.0, -np.inf))
+    # their nominal fill value. A certainly free q_obj has clearance >= 0 whatever its cell centre says.
+    seed_value = np.maximum(fields[1], 0.0) if interference is False else fields[1]
+    start = np.where(seed, seed_value, np.where(k_under, 0.0, -np.inf))
     w_nom = _fill(fields[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats)
     t_fill += time.perf_counter() - t0
     k_nom = w_nom >= 0

@@ -13,6 +13,7 @@ from typing import ClassVar, Mapping
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..geometry import Parts
 from ..spec import Param, coerce_params
@@ -55,6 +56,11 @@ class Hand:
     def soft_parts(self) -> Parts:
         raise NotImplementedError
 
+    def value(self, name: str) -> float:
+        """Parameter ``name`` as a plain float, as the user wrote it (the shortest decimal that
+        round-trips the stored float32, so 0.03 reads 0.03, not 0.029999999329447746)."""
+        return float(str(np.float32(getattr(self, name))))
+
     def params(self) -> dict:
-        return {f.name: (getattr(self, f.name) if f.name in self.STATIC else float(getattr(self, f.name)))
+        return {f.name: (getattr(self, f.name) if f.name in self.STATIC else self.value(f.name))
                 for f in dataclasses.fields(self)}

@@ -44,19 +44,13 @@ class ParallelGripper(Hand):
     }
 
     def check(self, prefix: str = "") -> None:
-        w = float(self.width)
-        if not float(self.tip_length) < w / 2:
-            raise ParamError(prefix + "tip_length", float(self.tip_length), f"must be less than width/2 = {w / 2:g}")
-        if not float(self.pad_thickness) < w / 2:
-            raise ParamError(prefix + "pad_thickness", float(self.pad_thickness),
-                             f"must be less than width/2 = {w / 2:g}")
-        if not float(self.tip_thickness) < float(self.finger_length):
-            raise ParamError(prefix + "tip_thickness", float(self.tip_thickness),
-                             f"must be less than finger_length = {float(self.finger_length):g}")
-        pocket = float(self.finger_length) - float(self.tip_thickness)
-        if not float(self.palm_pad_thickness) < pocket:
-            raise ParamError(prefix + "palm_pad_thickness", float(self.palm_pad_thickness),
-                             f"must be less than finger_length - tip_thickness = {pocket:g}")
+        v = self.value
+        w, pocket = v("width"), v("finger_length") - v("tip_thickness")
+        for key, limit, text in (("tip_length", w / 2, "width/2"), ("pad_thickness", w / 2, "width/2"),
+                                 ("tip_thickness", v("finger_length"), "finger_length"),
+                                 ("palm_pad_thickness", pocket, "finger_length - tip_thickness")):
+            if not v(key) < limit:
+                raise ParamError(prefix + key, v(key), f"must be less than {text} = {limit:g}")
 
     def rigid_parts(self) -> Parts:
         w2, ft, L = self.width / 2, self.finger_thickness, self.finger_length
