@@ -146,16 +146,16 @@ class Geometry:
 def evaluate(geom: Geometry, configs: np.ndarray, counter: dict | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at ``configs[N, d]``, in fixed chunks (last one padded)."""
     n = len(configs)
-    out = np.empty((N_RAW, n), np.float32)
     chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
+    pending = []                      # dispatch every chunk before reading any back (async dispatch)
     for s in range(0, n, chunk):
         part = configs[s:s + chunk]
         pad = chunk - len(part)
         if pad:
             part = np.concatenate([part, np.repeat(part[-1:], pad, 0)], 0)
-        res = raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose,
-                            jnp.asarray(part, jnp.float32))
-        out[:, s:s + chunk] = np.asarray(res)[:, :chunk - pad]
+        pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose,
+                                     jnp.asarray(part, jnp.float32)))
+    out = np.concatenate([np.asarray(r) for r in pending], 1)[:, :n] if pending else np.empty((N_RAW, 0), np.float32)
     if counter is not None:
         counter["configs"] = counter.get("configs", 0) + n
         n_parts = geom.rigid.count + geom.soft.count
