@@ -2,7 +2,7 @@
 
 Pipeline of :func:`check`:
 
-1. Place the hand (rigid and soft parts) and the object in the world frame; build the C-space grid:
+1. Place the hand (at ``hand_pose``) and the object in the world frame; build the C-space grid:
    translations over the parts' bounding box grown by the object's circumradius ρ plus a margin, and
    the rotation axis over one period of the object's rotational symmetry (dropped altogether for a
    shape with continuous symmetry, such as a disc).
@@ -11,13 +11,15 @@ Pipeline of :func:`check`:
    *boundary* (neither certainly free nor certainly blocked, for the rigid or the rigid+soft parts)
    and that lie in the over-approximated component of ``q_obj``; repeat down to the requested
    resolution, and further (up to ``max_refinements`` levels) while the answer is unknown.
-4. At each level, bottleneck fills from the cells containing ``q_obj`` give the over-approximated
-   component ``K⁺`` (boundary counted free) and the under-approximated one ``K⁻`` (boundary counted
-   blocked). Caged is certain if ``K⁺`` misses ``Qdist``; escape is certain if ``K⁻`` reaches it.
+4. At each level, flood fills (boolean, to convergence) from the cells containing ``q_obj`` give the
+   over-approximated component ``K⁺`` (boundary counted free) and the under-approximated one ``K⁻``
+   (boundary counted blocked). Caged is certain if ``K⁺`` misses ``Qdist``; escape is certain if ``K⁻`` reaches it.
    The soft condition ``C'free ∩ ICS(q_obj) = ∅`` is certain if every cell of ``K⁺`` is certainly
    blocked by rigid ∪ soft parts, certainly false if a cell of ``K⁻`` is certainly free of them.
-5. Measures from the nominal clearance: escape clearance (bottleneck to ``Qdist``), capture measure
-   (volume of the nominal ``ICS(q_obj)``), deformation depth (``-max c'`` over it).
+5. Measures from the nominal clearance at the finest level: escape clearance (max-min bottleneck
+   fill to ``Qdist``; negative = penetration needed to escape), capture measure (volume of the
+   nominal ``ICS(q_obj)`` in m²·rad, counted over a full turn of θ), deformation depth (``-max c'``
+   over it: how far the soft parts are squeezed at the best pose).
 """
 
 from __future__ import annotations

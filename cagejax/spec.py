@@ -83,11 +83,3 @@ def coerce_params(specs: Mapping[str, Param], given: Mapping[str, Any] | None, p
             out[key] = None
     return out
 
-
-def describe(specs: Mapping[str, Param]) -> str:
-    """One line per parameter, for docstrings and ``--help`` texts."""
-    lines = []
-    for k, s in specs.items():
-        d = "required" if s.required else f"default {s.default!r}"
-        lines.append(f"{k} ({s.kind}, {d}): {s.doc}")
-    return "\n".join(lines)

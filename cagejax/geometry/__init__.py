@@ -1,6 +1,6 @@
 """2D geometry: SDF primitives and combinators, hand parts, boundary sampling."""
 
 from . import sdf, sampling
-from .parts import Parts, merge
+from .parts import Parts
 
-__all__ = ["sdf", "sampling", "Parts", "merge"]
+__all__ = ["sdf", "sampling", "Parts"]

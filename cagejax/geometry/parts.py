@@ -96,8 +96,3 @@ class Parts:
             return np.zeros((2, 2))
         return np.stack([np.min(lo, 0), np.max(hi, 0)])
 
-
-def merge(a: Parts, b: Parts) -> Parts:
-    """The union of two sets of parts."""
-    names = [f.name for f in dataclasses.fields(Parts)]
-    return Parts(**{n: jnp.concatenate([getattr(a, n), getattr(b, n)], 0) for n in names})

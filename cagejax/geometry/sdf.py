@@ -37,12 +37,6 @@ def safe_norm(v: Array, axis: int = -1) -> Array:
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
-def rotation(theta: Array) -> Array:
-    """2x2 rotation matrix (or a batch ``[..., 2, 2]``) for angle ``theta`` (rad)."""
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    return jnp.stack([jnp.stack([c, -s], -1), jnp.stack([s, c], -1)], -2)
-
-
 def apply_pose(pose: Array, p: Array) -> Array:
     """World coordinates of body points ``p[..., 2]`` for pose ``[x, y, theta]``."""
     c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
