@@ -29,6 +29,7 @@ import math
 import time
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -135,32 +136,55 @@ def verdict_of(interference, caged, soft) -> str:
 class _Prepared:
     geom: _cl.Geometry
     target: Grid
-    q: np.ndarray            # object configuration in grid coordinates (x, y[, θ])
+    q: np.ndarray            # object configurations in grid coordinates: [d] for one scene, [B, d] for many
     period: float | None     # θ period (None: rotation axis dropped)
 
 
-def prepare(scene: Scene) -> _Prepared:
-    """World-frame geometry and the target grid of a scene (host side)."""
-    hp = jnp.asarray(scene.hand_pose, jnp.float32)
-    rigid = scene.hand.rigid_parts()
-    soft = scene.hand.soft_parts()
-    bb_r, bb_s = rigid.bounds(scene.hand_pose), soft.bounds(scene.hand_pose)
-    bb_all = np.stack([np.minimum(bb_r[0], bb_s[0]), np.maximum(bb_r[1], bb_s[1])]) if bool(np.any(np.asarray(soft.active()))) else bb_r
-    rho = scene.shape.circumradius()
-    k = scene.shape.symmetry()
-    res = scene.grid.resolution
-    f = 2 ** scene.grid.coarse_levels
+def _same_structure(scenes) -> None:
+    """Scenes checked together share the object, the hand family and its static structure, the hand
+    placement and the grid spec; they may differ in hand parameters and object pose."""
+    s0 = scenes[0]
+    leaves0, tree0 = jax.tree.flatten(s0.shape)
+    for s in scenes[1:]:
+        leaves, tree = jax.tree.flatten(s.shape)
+        same_shape = tree == tree0 and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(leaves, leaves0))
+        if not same_shape or jax.tree.structure(s.hand) != jax.tree.structure(s0.hand) \
+                or tuple(s.hand_pose) != tuple(s0.hand_pose) or s.grid != s0.grid:
+            raise ValueError("scenes checked together must share the object, the hand family and its counts, "
+                             "the hand pose and the grid spec")
+
+
+def _union_box(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.stack([np.minimum(a[0], b[0]), np.maximum(a[1], b[1])])
+
+
+def prepare_many(scenes: list[Scene]) -> _Prepared:
+    """World-frame geometry and the target grid shared by scenes of one structure (host side): the
+    grid covers the union of all their hands' bounding boxes, so every scene uses the same cells."""
+    _same_structure(scenes)
+    s0 = scenes[0]
+    hp = jnp.asarray(s0.hand_pose, jnp.float32)
+    rigids = [s.hand.rigid_parts() for s in scenes]
+    softs = [s.hand.soft_parts() for s in scenes]
+    bb_r = np.stack([r.bounds(s0.hand_pose) for r in rigids])
+    bb_all = np.stack([_union_box(br, sp.bounds(s0.hand_pose)) if bool(np.any(np.asarray(sp.active()))) else br
+                       for br, sp in zip(bb_r, softs)])
+    envelope = np.stack([bb_all[:, 0].min(0), bb_all[:, 1].max(0)])
+    rho = s0.shape.circumradius()
+    k = s0.shape.symmetry()
+    res = s0.grid.resolution
+    f = 2 ** s0.grid.coarse_levels
     lower, upper = [], []
     for a in range(2):
         n0 = res[a] // f
-        core = (bb_all[1, a] - bb_all[0, a]) + 2 * rho
+        core = (envelope[1, a] - envelope[0, a]) + 2 * rho
         total = core / (1.0 - 3.0 / n0)          # leaves a margin of 1.5 coarse cells around it
         m = 0.5 * (total - core)
-        lower.append(float(bb_all[0, a] - rho - m))
-        upper.append(float(bb_all[1, a] + rho + m))
+        lower.append(float(envelope[0, a] - rho - m))
+        upper.append(float(envelope[1, a] + rho + m))
     shape = [res[0], res[1]]
-    x, y = np.asarray(_sdf.apply_pose(hp, jnp.asarray(scene.pose[:2], jnp.float32)))
-    q = [float(x), float(y)]
+    xy = np.asarray(_sdf.apply_pose(hp, jnp.asarray([s.pose[:2] for s in scenes], jnp.float32)), np.float64)
+    q = [xy[:, 0], xy[:, 1]]
     period = None
     if k != 0:
         period = 2 * math.pi / k
@@ -169,36 +193,47 @@ def prepare(scene: Scene) -> _Prepared:
         lower.append(t0)
         upper.append(t0 + period)
         shape.append(n_theta)
-        q.append(float(scene.hand_pose[2] + scene.pose[2]))
+        q.append(np.array([s0.hand_pose[2] + s.pose[2] for s in scenes], np.float64))
     target = Grid(tuple(lower), tuple(upper), tuple(shape), (False, False) + ((True,) if period else ()))
-    q = target.wrap(np.asarray(q))
-    h = scene.grid.sample_spacing or target.motion_bound(rho)
-    geom = _cl.Geometry(scene.shape, rigid, soft, hp, _samples(scene.shape, h), h, rho, bb_r, bb_all)
+    q = target.wrap(np.stack(q, -1))
+    h = s0.grid.sample_spacing or target.motion_bound(rho)
+    stack = lambda parts: jax.tree.map(lambda *xs: jnp.stack(xs), *parts)  # noqa: E731
+    geom = _cl.Geometry(s0.shape, stack(rigids), stack(softs), hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
     return _Prepared(geom, target, q, period)
+
+
+def prepare(scene: Scene) -> _Prepared:
+    """World-frame geometry and the target grid of one scene (host side)."""
+    p = prepare_many([scene])
+    return dataclasses.replace(p, q=p.q[0])
 
 
 def _samples(shape: Shape, spacing: float) -> jnp.ndarray:
     return jnp.asarray(sampling.pad_to_multiple(shape.boundary_samples(spacing)), jnp.float32)
 
 
-def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int, counter: dict):
-    """Certified ``q ∈ Cfree`` test: True = certainly interferes, False = certainly free, None."""
+def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int, counter: dict) -> list:
+    """Certified ``q[b] ∈ Cfree`` tests (hand ``b``): True = certainly interferes, False = certainly
+    free, None = unknown after ``refinements`` finer boundary samplings."""
+    out = [None] * len(q)
+    todo = np.arange(len(q))
     for _ in range(refinements + 1):
-        raw = _cl.evaluate(geom, q[None], counter)
-        b = _cl.bounds(geom, raw, q[None], np.zeros(len(q)), 0.0)
-        if b[2, 0] < 0:
-            return True
-        if b[0, 0] > 0:
-            return False
+        raw = _cl.evaluate(geom, q[todo], todo, counter)
+        b = _cl.bounds(geom, raw, q[todo], np.zeros(q.shape[1]), 0.0, todo)
+        for j, i in enumerate(todo):
+            out[i] = True if b[2, j] < 0 else (False if b[0, j] > 0 else None)
+        todo = np.array([i for i in todo if out[i] is None], np.int64)
+        if len(todo) == 0:
+            break
         h = geom.spacing / 4
         geom = dataclasses.replace(geom, spacing=h, samples=_samples(geom.shape, h))
-    return None
+    return out
 
 
-def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, counter: dict) -> np.ndarray:
+def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, which: np.ndarray, counter: dict) -> np.ndarray:
     centres = grid.centres(np.stack(np.unravel_index(flat_idx, grid.shape), -1))
-    raw = _cl.evaluate(geom, centres, counter)
-    return _cl.bounds(geom, raw, centres, grid.half_widths(), grid.motion_bound(geom.radius))
+    raw = _cl.evaluate(geom, centres, which, counter)
+    return _cl.bounds(geom, raw, centres, grid.half_widths(), grid.motion_bound(geom.radius), which)
 
 
 def _crop(region, grid: Grid, multiple: int = 8):
@@ -268,95 +303,128 @@ def _analyse(fields, grid: Grid, q, interference, known_under, region, stats):
 
 def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     """Certified caging-based-grasp check of one scene (see the module docstring)."""
+    return check_many([scene], keep_fields)[0]
+
+
+def check_many(scenes: list[Scene], keep_fields: bool = False) -> list[CageResult]:
+    """Certified checks of scenes that share the object, the hand family, the hand pose and the grid
+    spec (hand parameters and object poses may differ): one shared grid, every level's cells of all
+    scenes evaluated in the same fixed-size chunks. Each result is what :func:`check` gives on that
+    scene's grid; ``timings`` are those of the whole batch (``stats['batch_size']``)."""
     t_start = time.perf_counter()
-    spec = scene.grid
-    prep = prepare(scene)
+    spec = scenes[0].grid
+    prep = prepare_many(scenes)
     geom, q = prep.geom, prep.q
+    n = len(scenes)
     counter: dict = {}
-    stats: dict = {}
-    t_clear = 0.0
+    cells = np.zeros(n, np.int64)
+    sdf_evals = np.zeros(n, np.int64)
+    stats = [dict() for _ in range(n)]
+    timing = {"clearance": 0.0, "topology": 0.0}
+
+    def evaluate(grid, idx, which):
+        t0 = time.perf_counter()
+        out = _evaluate_cells(geom, grid, idx, which, counter)
+        np.add.at(cells, which, 1)
+        n_parts = geom.rigid.count + geom.soft.count
+        np.add.at(sdf_evals, which, len(geom.samples) * n_parts + 4 * n_parts)
+        timing["clearance"] += time.perf_counter() - t0
+        return out
+
     t0 = time.perf_counter()
     interference = _point_interference(geom, q, spec.max_refinements + 2, counter)
-    t_clear += time.perf_counter() - t0
-    if interference is True:
-        grid = prep.target
-        stats.update(_stats(counter, grid, prep, geom, 0, []))
-        return CageResult("interference", False, False, None, True, None, None, None, list(grid.shape),
-                          _timings(t_start, t_clear, 0.0), stats)
+    np.add.at(cells, np.arange(n), 1)
+    timing["clearance"] += time.perf_counter() - t0
+    live = [b for b in range(n) if interference[b] is not True]
 
     grid = prep.target.coarsened(spec.coarse_levels)
-    t0 = time.perf_counter()
-    fields = _evaluate_cells(geom, grid, np.arange(grid.size), counter).reshape((6,) + grid.shape)
-    t_clear += time.perf_counter() - t0
-    t_fill = 0.0
-    level = 0
-    refinements = 0
+    fields = np.zeros((n, 6) + grid.shape, np.float32)
+    if live:
+        every = np.tile(np.arange(grid.size), len(live))
+        which = np.repeat(np.array(live), grid.size)
+        fields[live] = evaluate(grid, every, which).reshape((6, len(live)) + grid.shape).swapaxes(0, 1)
+    k_under = np.zeros((n,) + grid.shape, bool)
+    k_over = np.zeros((n,) + grid.shape, bool)
+    region = [None] * n
+    caged, soft = [None] * n, [None] * n
+    done = [b not in live for b in range(n)]
+    level = refinements = 0
     per_level = []
-    k_under = np.zeros(grid.shape, bool)
-    region = None
-    while True:
+    while not all(done):
         t0 = time.perf_counter()
-        caged, soft, k_over, k_under = _analyse(fields, grid, q, interference, k_under, region, stats)
-        t_fill += time.perf_counter() - t0
+        for b in live:
+            if not done[b]:
+                caged[b], soft[b], k_over[b], k_under[b] = _analyse(
+                    fields[b], grid, q[b], interference[b], k_under[b], region[b], stats[b])
+        timing["topology"] += time.perf_counter() - t0
         at_target = level >= spec.coarse_levels
-        certain = verdict_of(interference, caged, soft) != "unknown"
-        if at_target and (certain or refinements >= spec.max_refinements
-                          or grid.refined().size > spec.max_cells):
-            break
-        boundary = ~((fields[0] > 0) | (fields[2] < 0)) | ~((fields[3] > 0) | (fields[5] < 0))
-        refine = boundary & k_over
-        per_level.append({"shape": list(grid.shape), "refined_fraction": float(refine.mean())})
+        if at_target:
+            for b in live:
+                done[b] = done[b] or verdict_of(interference[b], caged[b], soft[b]) != "unknown"
+            if all(done) or refinements >= spec.max_refinements or grid.refined().size > spec.max_cells:
+                break
+        f = fields
+        boundary = ~((f[:, 0] > 0) | (f[:, 2] < 0)) | ~((f[:, 3] > 0) | (f[:, 5] < 0))
+        refine = boundary & k_over & ~np.asarray(done)[(slice(None),) + (None,) * grid.ndim]
+        per_level.append({"shape": list(grid.shape), "refined_fraction": float(refine[live].mean())})
         if at_target:
             refinements += 1
             delta_next = grid.refined().motion_bound(geom.radius)
             if geom.spacing > delta_next:
                 h = 0.5 * delta_next
                 geom = dataclasses.replace(geom, spacing=h, samples=_samples(geom.shape, h))
-        t0 = time.perf_counter()
-        idx = children(grid, refine)
-        k_under = upsample(k_under)
-        region = upsample(k_over)
+        parts = [children(grid, refine[b]) for b in range(n)]
+        idx = np.concatenate(parts)
+        which = np.repeat(np.arange(n), [len(p) for p in parts])
+        k_under = upsample_batch(k_under)
+        region = [upsample(k_over[b]) for b in range(n)]
+        k_over = upsample_batch(k_over)
         grid = grid.refined()
-        fields = np.stack([upsample(f) for f in fields]).reshape(6, -1)
-        fields[:, idx] = _evaluate_cells(geom, grid, idx, counter)
-        fields = fields.reshape((6,) + grid.shape)
-        t_clear += time.perf_counter() - t0
+        fields = upsample_batch(fields.reshape((n * 6,) + fields.shape[2:])).reshape((n, 6, grid.size))
+        if len(idx):
+            fields[which, :, idx] = evaluate(grid, idx, which).T
+        fields = fields.reshape((n, 6) + grid.shape)
         level += 1
 
     t0 = time.perf_counter()
     outer = grid.outer_ring()
-    seed = grid.cells_containing(q)
-    # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
-    # their nominal fill value. A certainly free q_obj has clearance >= 0 whatever its cell centre says.
-    seed_value = np.maximum(fields[1], 0.0) if interference is False else fields[1]
-    start = np.where(seed, seed_value, np.where(k_under, 0.0, -np.inf))
-    w_nom = _fill(fields[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats)
-    t_fill += time.perf_counter() - t0
-    k_nom = w_nom >= 0
-    enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
-    escape_clearance = float(np.max(w_nom[outer]))
     scale = 2 * math.pi / prep.period if prep.period else 2 * math.pi
-    capture = float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None
-    depth = float(-np.max(fields[4][k_nom])) if enclosed else None
-    grasp = _and3(caged, soft)
-    stats.update(_stats(counter, grid, prep, geom, refinements, per_level))
-    cs = CSpace(grid, fields, w_nom, k_over, k_under, q) if keep_fields else None
-    return CageResult(verdict_of(interference, caged, soft), grasp, caged, soft, interference,
-                      escape_clearance, capture, depth, list(grid.shape), _timings(t_start, t_clear, t_fill), stats, cs)
+    results = []
+    for b in range(n):
+        common = {"cells_evaluated": int(cells[b]), "sdf_evaluations": int(sdf_evals[b]), "batch_size": n,
+                  "theta_period": prep.period, "sample_spacing": geom.spacing}
+        if interference[b] is True:
+            st = dict(stats[b], **common, dense_cells=prep.target.size, refinements=0, levels=[],
+                      cell_size=[float(v) for v in prep.target.cell_size])
+            results.append(CageResult("interference", False, False, None, True, None, None, None,
+                                      list(prep.target.shape), {}, st))
+            continue
+        fb = fields[b]
+        seed = grid.cells_containing(q[b])
+        # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
+        # their nominal fill value. A certainly free q_obj has clearance >= 0 whatever its cell centre says.
+        seed_value = np.maximum(fb[1], 0.0) if interference[b] is False else fb[1]
+        start = np.where(seed, seed_value, np.where(k_under[b], 0.0, -np.inf))
+        w_nom = _fill(fb[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats[b])
+        k_nom = w_nom >= 0
+        enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
+        st = dict(stats[b], **common, dense_cells=grid.size, refinements=refinements, levels=per_level,
+                  cell_size=[float(v) for v in grid.cell_size])
+        cs = CSpace(grid, fb, w_nom, k_over[b], k_under[b], q[b]) if keep_fields else None
+        results.append(CageResult(
+            verdict_of(interference[b], caged[b], soft[b]), _and3(caged[b], soft[b]), caged[b], soft[b],
+            interference[b], float(np.max(w_nom[outer])),
+            float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None,
+            float(-np.max(fb[4][k_nom])) if enclosed else None,
+            list(grid.shape), {}, st, cs))
+    timing["topology"] += time.perf_counter() - t0
+    timings = {"total_s": time.perf_counter() - t_start, "clearance_s": timing["clearance"],
+               "topology_s": timing["topology"]}
+    return [dataclasses.replace(r, timings=timings) for r in results]
 
 
-def _stats(counter, grid, prep, geom, refinements, per_level):
-    return {
-        "cells_evaluated": counter.get("configs", 0),
-        "sdf_evaluations": counter.get("sdf_evals", 0),
-        "dense_cells": grid.size,
-        "theta_period": prep.period,
-        "refinements": refinements,
-        "sample_spacing": geom.spacing,
-        "cell_size": [float(v) for v in grid.cell_size],
-        "levels": per_level,
-    }
-
-
-def _timings(t_start, t_clear, t_fill):
-    return {"total_s": time.perf_counter() - t_start, "clearance_s": t_clear, "topology_s": t_fill}
+def upsample_batch(a: np.ndarray) -> np.ndarray:
+    """:func:`upsample` of every item along the leading axis."""
+    for ax in range(1, a.ndim):
+        a = np.repeat(a, 2, axis=ax)
+    return a

@@ -45,9 +45,15 @@ _FAR = 1e6            # where inactive parts are moved (m)
 _BLOCK = 16           # boundary samples per scan step (sample counts are padded to a multiple of 64)
 
 
+def _lanes(a):
+    """Move a per-configuration axis to the back: ``[C, n, k] -> [n, k, C]``; an unbatched ``[n, k]``
+    becomes ``[n, k, 1]``. Then ``a[i, j]`` broadcasts against arrays over configurations."""
+    return jnp.moveaxis(a, 0, -1) if a.ndim == 3 else a[..., None]
+
+
 def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     """``[min_{p ∈ samples} sdf_parts(T p) for parts in part_sets]`` for poses ``cos, sin, tx, ty``
-    (each ``[C]``).
+    (each ``[C]``); each part set is one hand's parts or one per configuration (leading axis ``C``).
 
     One ``lax.scan`` over blocks of ``_BLOCK`` samples serves every part set and carries elementwise
     minima over the configurations: for boxes the least squared outside distance and the deepest
@@ -57,8 +63,8 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     reductions are an order of magnitude slower, and blocks make larger fusions than single samples
     (1.5x faster, measured)."""
     far_box, far_disc = jnp.array([_FAR, _FAR, 0.0, 0.0]), jnp.array([_FAR, _FAR, 0.0])
-    boxes = [jnp.where(p.box_active[:, None], p.boxes, far_box) for p in part_sets]
-    discs = [jnp.where(p.disc_active[:, None], p.discs, far_disc) for p in part_sets]
+    boxes = [_lanes(jnp.where(p.box_active[..., None], p.boxes, far_box)) for p in part_sets]
+    discs = [_lanes(jnp.where(p.disc_active[..., None], p.discs, far_disc)) for p in part_sets]
     n = c.shape[0]
 
     def body(carry, blk):                                  # blk: [K, 2] samples
@@ -96,13 +102,14 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
 def _object_terms(shape, parts: Parts, c, s, tx, ty):
     """``out`` and ``in`` (``[C]`` each): per part, the max / min of the object's SDF over the part's
     reference points, then the min over active parts."""
-    refs = parts.reference_points()                      # [P, 4, 2]
-    rx, ry = refs[..., 0][..., None] - tx, refs[..., 1][..., None] - ty   # [P, 4, C]
+    refs = parts.reference_points()                      # [(C,) P, 4, 2]
+    lanes = (lambda a: jnp.moveaxis(a, 0, -1)) if refs.ndim == 4 else (lambda a: a[..., None])
+    rx, ry = lanes(refs[..., 0]) - tx, lanes(refs[..., 1]) - ty      # [P, 4, C]
     d = shape.sdf_xy(c * rx + s * ry, -s * rx + c * ry)   # [P, 4, C]
     hi, lo = d[:, 0], d[:, 0]
     for j in range(1, d.shape[1]):
         hi, lo = jnp.maximum(hi, d[:, j]), jnp.minimum(lo, d[:, j])
-    act = parts.active()[:, None]
+    act = lanes(parts.active())                          # [P, C] or [P, 1]
     hi, lo = jnp.where(act, hi, jnp.inf), jnp.where(act, lo, jnp.inf)
     out, inn = jnp.full(c.shape, jnp.inf), jnp.full(c.shape, jnp.inf)
     for k in range(d.shape[0]):
@@ -111,10 +118,16 @@ def _object_terms(shape, parts: Parts, c, s, tx, ty):
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs):
+def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs, which):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at world configurations
     ``configs[C, d]`` (``d = 2``: x, y with θ = 0; ``d = 3``: x, y, θ) of the object, with the hand
-    (parts given in its own frame) placed at ``hand_pose = [x, y, φ]``. Pure and traceable."""
+    placed at ``hand_pose = [x, y, φ]``. ``rigid`` and ``soft`` hold the parts of ``H`` hands (leading
+    axis ``H``, hand frame); configuration ``i`` is tested against hand ``which[i]``. Pure and
+    traceable."""
+    if rigid.boxes.shape[0] == 1:          # one hand: its parts broadcast (the fast path)
+        rigid, soft = jax.tree.map(lambda a: a[0], (rigid, soft))
+    else:
+        rigid, soft = jax.tree.map(lambda a: a[which], (rigid, soft))
     q = configs.T
     theta = q[2] if q.shape[0] == 3 else jnp.zeros_like(q[0])
     cp, sp = jnp.cos(hand_pose[2]), jnp.sin(hand_pose[2])
@@ -131,7 +144,8 @@ def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs)
 
 @dataclasses.dataclass(frozen=True)
 class Geometry:
-    """Everything the clearance needs for one scene (parts in the hand frame, hand at ``hand_pose``)."""
+    """Everything the clearance needs for ``H`` hand configurations sharing one object and one hand
+    placement (parts in the hand frame, stacked along a leading axis of size ``H``)."""
     shape: object
     rigid: Parts
     soft: Parts
@@ -139,22 +153,26 @@ class Geometry:
     samples: jnp.ndarray          # [M, 2] object boundary samples (object frame), padded
     spacing: float                # h (m)
     radius: float                 # ρ: object circumradius about its origin (m)
-    bbox_rigid: np.ndarray        # [[xmin, ymin], [xmax, ymax]] of the rigid parts
+    bbox_rigid: np.ndarray        # [H, 2, 2]: [[xmin, ymin], [xmax, ymax]] of each hand's rigid parts
     bbox_all: np.ndarray          # … of rigid ∪ soft parts
 
 
-def evaluate(geom: Geometry, configs: np.ndarray, counter: dict | None = None) -> np.ndarray:
-    """Raw clearance terms ``[6, N]`` at ``configs[N, d]``, in fixed chunks (last one padded)."""
+def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None,
+             counter: dict | None = None) -> np.ndarray:
+    """Raw clearance terms ``[6, N]`` at ``configs[N, d]`` against hands ``which[N]`` (default: hand
+    0), in fixed chunks (the last one padded)."""
     n = len(configs)
+    which = np.zeros(n, np.int32) if which is None else np.asarray(which, np.int32)
     chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
     pending = []                      # dispatch every chunk before reading any back (async dispatch)
     for s in range(0, n, chunk):
-        part = configs[s:s + chunk]
+        part, hand = configs[s:s + chunk], which[s:s + chunk]
         pad = chunk - len(part)
         if pad:
             part = np.concatenate([part, np.repeat(part[-1:], pad, 0)], 0)
+            hand = np.concatenate([hand, np.repeat(hand[-1:], pad, 0)], 0)
         pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose,
-                                     jnp.asarray(part, jnp.float32)))
+                                     jnp.asarray(part, jnp.float32), jnp.asarray(hand)))
     out = np.concatenate([np.asarray(r) for r in pending], 1)[:, :n] if pending else np.empty((N_RAW, 0), np.float32)
     if counter is not None:
         counter["configs"] = counter.get("configs", 0) + n
@@ -164,20 +182,24 @@ def evaluate(geom: Geometry, configs: np.ndarray, counter: dict | None = None) -
 
 
 def _box_distance(lo: np.ndarray, hi: np.ndarray, bbox: np.ndarray) -> np.ndarray:
-    """Distance between translation boxes ``[lo, hi]`` (``[N, 2]``) and one axis-aligned box."""
-    gap = np.maximum(np.maximum(bbox[0] - hi, lo - bbox[1]), 0.0)
+    """Distance between translation boxes ``[lo, hi]`` (``[N, 2]``) and axis-aligned boxes
+    ``bbox[N, 2, 2]``."""
+    gap = np.maximum(np.maximum(bbox[:, 0] - hi, lo - bbox[:, 1]), 0.0)
     return np.linalg.norm(gap, axis=-1)
 
 
 def bounds(geom: Geometry, raw: np.ndarray, centres: np.ndarray, half_widths: np.ndarray,
-           delta: float) -> np.ndarray:
+           delta: float, which: np.ndarray | None = None) -> np.ndarray:
     """``[6, N]``: lower, nominal, upper clearance for rigid parts, then for rigid ∪ soft parts, of the
-    cells with ``centres[N, d]``, ``half_widths[d]`` and motion bound ``delta`` (0 for a point)."""
+    cells with ``centres[N, d]``, ``half_widths[d]`` and motion bound ``delta`` (0 for a point),
+    against hands ``which[N]`` (default: hand 0)."""
+    which = np.zeros(len(centres), np.int64) if which is None else np.asarray(which)
     h2 = 0.5 * geom.spacing
     t = centres[:, :2]
     hw = half_widths[:2]
     res = []
-    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], geom.bbox_rigid), (raw[3], raw[4], raw[5], geom.bbox_all)):
+    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], geom.bbox_rigid[which]),
+                                (raw[3], raw[4], raw[5], geom.bbox_all[which])):
         lower = np.minimum(obj - h2, out) - delta - EPS
         lower = np.maximum(lower, _box_distance(t - hw, t + hw, bbox) - geom.radius - EPS)
         upper = np.minimum(obj, inn) + delta + EPS

@@ -45,10 +45,11 @@ class Parts:
 
     @property
     def count(self) -> int:
-        return self.boxes.shape[0] + self.discs.shape[0]
+        return self.boxes.shape[-2] + self.discs.shape[-2]
 
     def active(self) -> Array:
-        return jnp.concatenate([self.box_active, self.disc_active])
+        """``[..., count]``: which parts are present (leading axes: a batch of hands)."""
+        return jnp.concatenate([self.box_active, self.disc_active], -1)
 
     def sdf_each(self, p: Array) -> Array:
         """SDF of every part at ``p[..., 2]`` (hand frame): ``[..., count]``, +inf for inactive parts."""
@@ -63,17 +64,17 @@ class Parts:
         return jnp.min(self.sdf_each(p), axis=-1, initial=jnp.inf)
 
     def reference_points(self) -> Array:
-        """Four points of every part, ``[count, 4, 2]`` (box: corners; disc: four rim points): the
+        """Four points of every part, ``[..., count, 4, 2]`` (box: corners; disc: four rim points): the
         points the certificate tests against the object's SDF (any point of a part would do; these
         are the ones most likely to lie outside the object, and a swallowed part has them all inside)."""
         b, d = self.boxes, self.discs
         sx = jnp.array([1.0, 1, -1, -1])
         sy = jnp.array([1.0, -1, 1, -1])
-        rb = jnp.stack([b[:, 0:1] + sx * b[:, 2:3], b[:, 1:2] + sy * b[:, 3:4]], -1)
+        rb = jnp.stack([b[..., 0:1] + sx * b[..., 2:3], b[..., 1:2] + sy * b[..., 3:4]], -1)
         ux = jnp.array([1.0, 0, -1, 0])
         uy = jnp.array([0.0, 1, 0, -1])
-        rd = jnp.stack([d[:, 0:1] + ux * d[:, 2:3], d[:, 1:2] + uy * d[:, 2:3]], -1)
-        return jnp.concatenate([rb, rd], 0)
+        rd = jnp.stack([d[..., 0:1] + ux * d[..., 2:3], d[..., 1:2] + uy * d[..., 2:3]], -1)
+        return jnp.concatenate([rb, rd], -3)
 
     def bounds(self, pose=(0.0, 0.0, 0.0)) -> np.ndarray:
         """World bounding box ``[[xmin, ymin], [xmax, ymax]]`` of the active parts placed at ``pose``
