@@ -158,18 +158,25 @@ def _union_box(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([np.minimum(a[0], b[0]), np.maximum(a[1], b[1])])
 
 
-def prepare_many(scenes: list[Scene]) -> _Prepared:
+def hand_bounds(scene: Scene) -> np.ndarray:
+    """World bounding box ``[[xmin, ymin], [xmax, ymax]]`` of a scene's rigid and soft parts."""
+    rigid, soft = scene.hand.rigid_parts().bounds(scene.hand_pose), scene.hand.soft_parts()
+    return _union_box(rigid, soft.bounds(scene.hand_pose)) if bool(np.any(np.asarray(soft.active()))) else rigid
+
+
+def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Prepared:
     """World-frame geometry and the target grid shared by scenes of one structure (host side): the
-    grid covers the union of all their hands' bounding boxes, so every scene uses the same cells."""
+    grid covers the union of all their hands' bounding boxes (and ``envelope``, a box that callers
+    such as a sweep fix for all their batches), so every scene uses the same cells."""
     _same_structure(scenes)
     s0 = scenes[0]
     hp = jnp.asarray(s0.hand_pose, jnp.float32)
     rigids = [s.hand.rigid_parts() for s in scenes]
     softs = [s.hand.soft_parts() for s in scenes]
     bb_r = np.stack([r.bounds(s0.hand_pose) for r in rigids])
-    bb_all = np.stack([_union_box(br, sp.bounds(s0.hand_pose)) if bool(np.any(np.asarray(sp.active()))) else br
-                       for br, sp in zip(bb_r, softs)])
-    envelope = np.stack([bb_all[:, 0].min(0), bb_all[:, 1].max(0)])
+    bb_all = np.stack([hand_bounds(s) for s in scenes])
+    own = np.stack([bb_all[:, 0].min(0), bb_all[:, 1].max(0)])
+    envelope = own if envelope is None else _union_box(own, np.asarray(envelope, np.float64))
     rho = s0.shape.circumradius()
     k = s0.shape.symmetry()
     res = s0.grid.resolution
@@ -306,14 +313,16 @@ def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     return check_many([scene], keep_fields)[0]
 
 
-def check_many(scenes: list[Scene], keep_fields: bool = False) -> list[CageResult]:
+def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndarray | None = None
+               ) -> list[CageResult]:
     """Certified checks of scenes that share the object, the hand family, the hand pose and the grid
     spec (hand parameters and object poses may differ): one shared grid, every level's cells of all
     scenes evaluated in the same fixed-size chunks. Each result is what :func:`check` gives on that
-    scene's grid; ``timings`` are those of the whole batch (``stats['batch_size']``)."""
+    scene's grid; ``timings`` are those of the whole batch (``stats['batch_size']``). ``envelope``:
+    a box the grid must cover as well (see :func:`prepare_many`)."""
     t_start = time.perf_counter()
     spec = scenes[0].grid
-    prep = prepare_many(scenes)
+    prep = prepare_many(scenes, envelope)
     geom, q = prep.geom, prep.q
     n = len(scenes)
     counter: dict = {}
@@ -335,89 +344,98 @@ def check_many(scenes: list[Scene], keep_fields: bool = False) -> list[CageResul
     interference = _point_interference(geom, q, spec.max_refinements + 2, counter)
     np.add.at(cells, np.arange(n), 1)
     timing["clearance"] += time.perf_counter() - t0
-    live = [b for b in range(n) if interference[b] is not True]
+    scale = 2 * math.pi / prep.period if prep.period else 2 * math.pi
+    results: list[CageResult | None] = [None] * n
 
+    def common(b, grid, refinements, per_level):
+        return dict(stats[b], cells_evaluated=int(cells[b]), sdf_evaluations=int(sdf_evals[b]), batch_size=n,
+                    theta_period=prep.period, sample_spacing=geom.spacing, dense_cells=grid.size,
+                    refinements=refinements, levels=list(per_level), cell_size=[float(v) for v in grid.cell_size])
+
+    for b in range(n):
+        if interference[b] is True:
+            results[b] = CageResult("interference", False, False, None, True, None, None, None,
+                                    list(prep.target.shape), {}, common(b, prep.target, 0, []))
+
+    def finish(b, fb, k_over_b, k_under_b, caged_b, soft_b, grid, refinements, per_level):
+        """Measures from the nominal fill at this scene's finest level, and its result."""
+        t0 = time.perf_counter()
+        outer = grid.outer_ring()
+        seed = grid.cells_containing(q[b])
+        # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
+        # their nominal fill value. A certainly free q_obj has clearance >= 0 whatever its cell centre says.
+        seed_value = np.maximum(fb[1], 0.0) if interference[b] is False else fb[1]
+        start = np.where(seed, seed_value, np.where(k_under_b, 0.0, -np.inf))
+        w_nom = _fill(fb[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats[b])
+        k_nom = w_nom >= 0
+        enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
+        cs = CSpace(grid, fb, w_nom, k_over_b, k_under_b, q[b]) if keep_fields else None
+        results[b] = CageResult(
+            verdict_of(interference[b], caged_b, soft_b), _and3(caged_b, soft_b), caged_b, soft_b,
+            interference[b], float(np.max(w_nom[outer])),
+            float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None,
+            float(-np.max(fb[4][k_nom])) if enclosed else None,
+            list(grid.shape), {}, common(b, grid, refinements, per_level), cs)
+        timing["topology"] += time.perf_counter() - t0
+
+    # the scenes still being refined ("live"), as rows of the arrays below
+    live = [b for b in range(n) if results[b] is None]
     grid = prep.target.coarsened(spec.coarse_levels)
-    fields = np.zeros((n, 6) + grid.shape, np.float32)
+    m = len(live)
+    fields = np.zeros((m, 6) + grid.shape, np.float32)
     if live:
-        every = np.tile(np.arange(grid.size), len(live))
+        every = np.tile(np.arange(grid.size), m)
         which = np.repeat(np.array(live), grid.size)
-        fields[live] = evaluate(grid, every, which).reshape((6, len(live)) + grid.shape).swapaxes(0, 1)
-    k_under = np.zeros((n,) + grid.shape, bool)
-    k_over = np.zeros((n,) + grid.shape, bool)
-    region = [None] * n
-    caged, soft = [None] * n, [None] * n
-    done = [b not in live for b in range(n)]
+        fields = evaluate(grid, every, which).reshape((6, m) + grid.shape).swapaxes(0, 1).copy()
+    k_under = np.zeros((m,) + grid.shape, bool)
+    k_over = np.zeros((m,) + grid.shape, bool)
+    region = [None] * m
+    caged, soft = [None] * m, [None] * m
     level = refinements = 0
     per_level = []
-    while not all(done):
+    while live:
         t0 = time.perf_counter()
-        for b in live:
-            if not done[b]:
-                caged[b], soft[b], k_over[b], k_under[b] = _analyse(
-                    fields[b], grid, q[b], interference[b], k_under[b], region[b], stats[b])
+        for i, b in enumerate(live):
+            caged[i], soft[i], k_over[i], k_under[i] = _analyse(
+                fields[i], grid, q[b], interference[b], k_under[i], region[i], stats[b])
         timing["topology"] += time.perf_counter() - t0
-        at_target = level >= spec.coarse_levels
-        if at_target:
-            for b in live:
-                done[b] = done[b] or verdict_of(interference[b], caged[b], soft[b]) != "unknown"
-            if all(done) or refinements >= spec.max_refinements or grid.refined().size > spec.max_cells:
+        if level >= spec.coarse_levels:                 # at or beyond the target resolution
+            last = refinements >= spec.max_refinements or grid.refined().size > spec.max_cells
+            keep = []
+            for i, b in enumerate(live):
+                if last or verdict_of(interference[b], caged[i], soft[i]) != "unknown":
+                    finish(b, fields[i], k_over[i], k_under[i], caged[i], soft[i], grid, refinements, per_level)
+                else:
+                    keep.append(i)
+            if not keep:
                 break
-        f = fields
-        boundary = ~((f[:, 0] > 0) | (f[:, 2] < 0)) | ~((f[:, 3] > 0) | (f[:, 5] < 0))
-        refine = boundary & k_over & ~np.asarray(done)[(slice(None),) + (None,) * grid.ndim]
-        per_level.append({"shape": list(grid.shape), "refined_fraction": float(refine[live].mean())})
-        if at_target:
+            live = [live[i] for i in keep]
+            fields, k_over, k_under = fields[keep], k_over[keep], k_under[keep]
+            caged, soft = [caged[i] for i in keep], [soft[i] for i in keep]
             refinements += 1
             delta_next = grid.refined().motion_bound(geom.radius)
             if geom.spacing > delta_next:
                 h = 0.5 * delta_next
                 geom = dataclasses.replace(geom, spacing=h, samples=_samples(geom.shape, h))
-        parts = [children(grid, refine[b]) for b in range(n)]
+        m = len(live)
+        f = fields
+        boundary = ~((f[:, 0] > 0) | (f[:, 2] < 0)) | ~((f[:, 3] > 0) | (f[:, 5] < 0))
+        refine = boundary & k_over
+        per_level.append({"shape": list(grid.shape), "refined_fraction": float(refine.mean())})
+        parts = [children(grid, refine[i]) for i in range(m)]
         idx = np.concatenate(parts)
-        which = np.repeat(np.arange(n), [len(p) for p in parts])
+        which = np.repeat(np.array(live), [len(p) for p in parts])
+        rows = np.repeat(np.arange(m), [len(p) for p in parts])
         k_under = upsample_batch(k_under)
-        region = [upsample(k_over[b]) for b in range(n)]
+        region = [upsample(k_over[i]) for i in range(m)]
         k_over = upsample_batch(k_over)
         grid = grid.refined()
-        fields = upsample_batch(fields.reshape((n * 6,) + fields.shape[2:])).reshape((n, 6, grid.size))
+        fields = upsample_batch(fields.reshape((m * 6,) + fields.shape[2:])).reshape((m, 6, grid.size))
         if len(idx):
-            fields[which, :, idx] = evaluate(grid, idx, which).T
-        fields = fields.reshape((n, 6) + grid.shape)
+            fields[rows, :, idx] = evaluate(grid, idx, which).T
+        fields = fields.reshape((m, 6) + grid.shape)
         level += 1
 
-    t0 = time.perf_counter()
-    outer = grid.outer_ring()
-    scale = 2 * math.pi / prep.period if prep.period else 2 * math.pi
-    results = []
-    for b in range(n):
-        common = {"cells_evaluated": int(cells[b]), "sdf_evaluations": int(sdf_evals[b]), "batch_size": n,
-                  "theta_period": prep.period, "sample_spacing": geom.spacing}
-        if interference[b] is True:
-            st = dict(stats[b], **common, dense_cells=prep.target.size, refinements=0, levels=[],
-                      cell_size=[float(v) for v in prep.target.cell_size])
-            results.append(CageResult("interference", False, False, None, True, None, None, None,
-                                      list(prep.target.shape), {}, st))
-            continue
-        fb = fields[b]
-        seed = grid.cells_containing(q[b])
-        # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
-        # their nominal fill value. A certainly free q_obj has clearance >= 0 whatever its cell centre says.
-        seed_value = np.maximum(fb[1], 0.0) if interference[b] is False else fb[1]
-        start = np.where(seed, seed_value, np.where(k_under[b], 0.0, -np.inf))
-        w_nom = _fill(fb[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats[b])
-        k_nom = w_nom >= 0
-        enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
-        st = dict(stats[b], **common, dense_cells=grid.size, refinements=refinements, levels=per_level,
-                  cell_size=[float(v) for v in grid.cell_size])
-        cs = CSpace(grid, fb, w_nom, k_over[b], k_under[b], q[b]) if keep_fields else None
-        results.append(CageResult(
-            verdict_of(interference[b], caged[b], soft[b]), _and3(caged[b], soft[b]), caged[b], soft[b],
-            interference[b], float(np.max(w_nom[outer])),
-            float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None,
-            float(-np.max(fb[4][k_nom])) if enclosed else None,
-            list(grid.shape), {}, st, cs))
-    timing["topology"] += time.perf_counter() - t0
     timings = {"total_s": time.perf_counter() - t_start, "clearance_s": timing["clearance"],
                "topology_s": timing["topology"]}
     return [dataclasses.replace(r, timings=timings) for r in results]

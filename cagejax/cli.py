@@ -1,4 +1,5 @@
-"""Command line: ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]``.
+"""Command line: ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]`` and
+``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet]``.
 
 Exit status: 0 whenever an answer was produced (any verdict), 2 for bad input (the message names the
 file, the key, the value and what is allowed), 1 for an internal error.
@@ -14,6 +15,8 @@ import argparse
 import json
 import os
 import sys
+
+import numpy as np
 
 
 def enable_compilation_cache() -> str | None:
@@ -67,6 +70,71 @@ def _cmd_check(args) -> int:
     return 0
 
 
+def _versions() -> dict:
+    import jax
+    import numpy
+    from . import __version__
+    return {"cagejax": __version__, "jax": jax.__version__, "numpy": numpy.__version__}
+
+
+def _cmd_sweep(args) -> int:
+    import time
+
+    from .config import load_sweep
+    from .store import SweepStore
+    from .sweep import chunks, envelope, point_scene, run_chunk
+    scene, spec, data = load_sweep(args.config, args.set)
+    out = args.out or os.path.join("runs", scene.name)
+    store = SweepStore.open(out, data, spec, args.chunk, args.overwrite, _versions())
+    done = store.finished()
+    todo = [(i, r) for i, r in enumerate(chunks(spec, args.chunk)) if i not in done]
+    scenes = [point_scene(scene, p) for p in spec.points()]
+    box = envelope(scenes)
+    quiet = args.quiet or not sys.stderr.isatty()
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo), unit="chunk", desc=scene.name, file=sys.stderr)
+    t0 = time.perf_counter()
+    cells = 0
+    for i, rng in todo:
+        rows = run_chunk([scenes[j] for j in rng], args.chunk, box)
+        store.write_chunk(i, rows)
+        cells += sum(r["cells_evaluated"] for r in rows)
+        if bar is not None:
+            bar.set_postfix(cells_per_s=f"{cells / max(time.perf_counter() - t0, 1e-9):.3g}")
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    ds = store.dataset()
+    from .caging import VERDICTS
+    codes = ds["verdict"].values.astype(int).ravel()
+    summary = {"config": scene.name, "axes": {n: list(v) for n, v in zip(spec.names, spec.values)},
+               "points": spec.size, "chunks": len(chunks(spec, args.chunk)), "resumed_chunks": len(done),
+               "verdict_counts": {k: int(np.sum(codes == i)) for i, k in enumerate(VERDICTS)},
+               "seconds": elapsed, "versions": _versions()}
+    if len(spec.names) == 1:
+        x = np.asarray(spec.values[0])
+        g = x[codes == VERDICTS.index("grasp")]
+        summary["grasp_interval"] = [float(g.min()), float(g.max())] if len(g) else None
+    store.write_summary(summary)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .plot import sweep_map
+    ax = sweep_map(ds, title=f"{scene.name}: feasible region")
+    ax.figure.tight_layout()
+    ax.figure.savefig(os.path.join(out, "feasible_region.png"), dpi=100)
+    plt.close(ax.figure)
+    counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
+    print(f"{scene.name}: {spec.size} points ({counts}) in {elapsed:.1f} s -> {out}")
+    if "grasp_interval" in summary and summary["grasp_interval"]:
+        lo, hi = summary["grasp_interval"]
+        print(f"  grasp for {spec.names[0]} in [{lo:g}, {hi:g}]")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="cagejax", description="Certified caging-based grasping.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -76,13 +144,22 @@ def main(argv: list[str] | None = None) -> int:
                    help="override a config key (dotted path, YAML value), e.g. hand.params.width=0.05")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_check)
+    p = sub.add_parser("sweep", help="sweep hand parameters (the config's sweep: key) into a results store")
+    p.add_argument("config", help="YAML config file with a sweep: key")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    p.add_argument("--out", help="results directory (default: runs/<config name>)")
+    p.add_argument("--overwrite", action="store_true", help="replace results of a different config in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--chunk", type=int, default=8, help="sweep points per batch (default 8)")
+    p.set_defaults(func=_cmd_sweep)
     args = parser.parse_args(argv)
 
     from .config import ConfigError
+    from .store import StoreError
     try:
         enable_compilation_cache()
         return args.func(args)
-    except ConfigError as e:
+    except (ConfigError, StoreError) as e:
         print(f"cagejax: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -9,6 +9,7 @@ Keys (DESIGN §4)::
     hand:   {type: parallel_gripper, params: {width: 0.05, ...}, pose: [x, y, phi]}
     grid:   {resolution: [nx, ny, ntheta], coarse_levels: 2, max_refinements: 2,
              sample_spacing: null, max_cells: 16777216}
+    sweep:  {width: {start: 0.04, stop: 0.06, num: 21}, pad_thickness: [0.004, 0.006]}   # optional
 
 Every problem raises :class:`ConfigError` (one line: ``FILE: KEY = VALUE: what is allowed``); unknown
 keys are errors, never ignored. ``--set KEY=VALUE`` overrides use dotted keys and YAML values.
@@ -38,7 +39,7 @@ class ConfigError(ValueError):
         super().__init__(f"{source}: {key} = {shown}: {allowed}" if key else f"{source}: {allowed}")
 
 
-_TOP = {"name", "description", "expect", "object", "hand", "grid"}
+_TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep"}
 _OBJECT = {"shape", "params", "pose"}
 _HAND = {"type", "params", "pose"}
 _GRID = {"resolution", "coarse_levels", "max_refinements", "sample_spacing", "max_cells"}
@@ -195,3 +196,21 @@ def load_scene(path: str, overrides: list[str] | None = None) -> Scene:
     data = apply_overrides(read(path), overrides or [], path)
     stem = os.path.splitext(os.path.basename(path))[0]
     return scene_from_dict(data, source=path, name=stem)
+
+
+def load_sweep(path: str, overrides: list[str] | None = None):
+    """Read a config with a ``sweep:`` key: ``(scene, spec, resolved mapping)``; every sweep point is
+    validated (an impossible hand at some point is an error naming it)."""
+    from .sweep import parse_sweep, point_scene
+    data = apply_overrides(read(path), overrides or [], path)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    scene = scene_from_dict(data, source=path, name=stem)
+    if "sweep" not in data:
+        raise ConfigError(path, "sweep", None, "is required for a sweep: PARAM: {start, stop, num} or [values]")
+    try:
+        spec = parse_sweep(data["sweep"], type(scene.hand))
+        for point in spec.points():
+            point_scene(scene, point)
+    except ParamError as e:
+        raise ConfigError(path, e.key, e.value, e.allowed) from None
+    return scene, spec, data

@@ -98,3 +98,56 @@ def cspace_slice(result, theta_index: int | None = None, ax=None, title: str | N
     t = title or (f"C-space, θ = {np.degrees(theta):.1f}°" if theta is not None else "C-space (θ dropped: symmetric)")
     ax.set_title(t)
     return ax
+
+
+# verdict colours (Okabe–Ito), in the order of cagejax.caging.VERDICTS
+VERDICT_COLOURS = {"grasp": ICS, "cage_only": "#56B4E9", "not_caged": "#F0E442", "interference": "#555555",
+                   "unknown": "#FFFFFF"}
+
+
+def _label(name: str) -> str:
+    return f"{name} (rad)" if name.endswith("theta") else f"{name} (m)"
+
+
+def sweep_map(ds, ax=None, title: str | None = None):
+    """Feasible region of a sweep (an xarray Dataset from :meth:`cagejax.store.SweepStore.dataset`).
+
+    One swept parameter: verdict bands along the axis with the escape clearance and the deformation
+    depth as curves (mm). Two: a verdict map with contours of the escape clearance (mm). More than
+    two: the first two, at the middle of the others."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from .caging import VERDICTS
+    ax = _axes(ax) if ax is not None or len(ds.dims) != 1 else plt.subplots(figsize=(7, 3.5))[1]
+    dims = list(ds["verdict"].dims)
+    sel = {d: ds.sizes[d] // 2 for d in dims[2:]}
+    v = ds.isel(sel) if sel else ds
+    cmap = ListedColormap([VERDICT_COLOURS[k] for k in VERDICTS])
+    handles = [Patch(fc=VERDICT_COLOURS[k], ec="0.6", label=k) for k in VERDICTS]
+    if len(dims) == 1:
+        x = v[dims[0]].values
+        codes = v["verdict"].values.astype(int)
+        edges = np.concatenate([[x[0]], 0.5 * (x[1:] + x[:-1]), [x[-1]]]) if len(x) > 1 else np.array([x[0] - 1e-3, x[0] + 1e-3])
+        for i, code in enumerate(codes):
+            ax.axvspan(edges[i], edges[i + 1], color=VERDICT_COLOURS[VERDICTS[code]], alpha=0.8, lw=0)
+        ax.plot(x, 1e3 * v["escape_clearance"].values, "k.-", label="escape clearance (mm)")
+        ax.plot(x, 1e3 * v["deformation_depth"].values, ".-", color=SOFT, label="deformation depth (mm)")
+        ax.axhline(0, color="0.3", lw=0.5)
+        ax.set_xlabel(_label(dims[0]))
+        ax.set_ylabel("mm")
+        ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=7, loc="best", framealpha=0.9)
+    else:
+        x, y = v[dims[0]].values, v[dims[1]].values
+        codes = v["verdict"].values.astype(int).T
+        ax.pcolormesh(x, y, codes, cmap=cmap, vmin=-0.5, vmax=len(VERDICTS) - 0.5, shading="nearest")
+        esc = 1e3 * v["escape_clearance"].values.T
+        if np.isfinite(esc).sum() > 3 and len(x) > 1 and len(y) > 1:
+            cs = ax.contour(x, y, esc, colors="k", linewidths=0.7)
+            ax.clabel(cs, fontsize=7, fmt="%.1f mm")
+        ax.set_xlabel(_label(dims[0]))
+        ax.set_ylabel(_label(dims[1]))
+        ax.legend(handles=handles, fontsize=7, loc="upper right", framealpha=0.9)
+    ax.set_title(title or "feasible region")
+    return ax

@@ -12,3 +12,5 @@ hand:
   params: {count: 3, robot_radius: 0.17, soft_thickness: 0.03, spread: 0.30}
 grid:
   resolution: [128, 128, 64]
+sweep:
+  spread: {start: 0.270, stop: 0.330, num: 13}   # 5 mm steps around the documented spread

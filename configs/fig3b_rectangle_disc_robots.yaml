@@ -14,3 +14,5 @@ hand:
   params: {count: 4, robot_radius: 0.17, soft_thickness: 0.03, spread: 0.33, phase: 0.0}
 grid:
   resolution: [128, 128, 64]
+sweep:
+  spread: {start: 0.300, stop: 0.360, num: 13}   # 5 mm steps around the documented spread

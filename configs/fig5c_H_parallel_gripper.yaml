@@ -19,3 +19,5 @@ hand:
     pad_thickness: 0.006
 grid:
   resolution: [128, 128, 64]
+sweep:
+  width: {start: 0.041, stop: 0.053, num: 13}   # 1 mm steps around the documented width

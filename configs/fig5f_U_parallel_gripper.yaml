@@ -20,3 +20,5 @@ hand:
     pad_thickness: 0.006
 grid:
   resolution: [128, 128, 64]
+sweep:
+  width: {start: 0.040, stop: 0.052, num: 13}   # 1 mm steps around the documented width

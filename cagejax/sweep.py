@@ -1,0 +1,149 @@
+"""Parameter sweeps: where in hand-parameter space is the object grasped?
+
+A config's ``sweep:`` key names hand parameters (and optionally offsets of the object pose,
+``pose_x``, ``pose_y`` in m, ``pose_theta`` in rad) with a range ``{start, stop, num}`` (inclusive, like
+``numpy.linspace``) or a list of values. Their cartesian product, in C order over the axes as written,
+is checked in fixed-size chunks with :func:`cagejax.caging.check_many` (one shared grid and the same
+jitted shapes for every chunk; the last chunk is padded by repeating its last point, whose results are
+dropped). Pure orchestration: the results store and progress live in :mod:`cagejax.store` and the CLI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from typing import Callable, Iterator
+
+import numpy as np
+
+from .caging import VERDICTS, Scene, check_many, hand_bounds
+from .spec import ParamError
+
+POSE_AXES = {"pose_x": 0, "pose_y": 1, "pose_theta": 2}
+DEFAULT_CHUNK = 8
+# per point: verdict code (index in VERDICTS), three-valued conditions (1 true, 0 false, -1 unknown),
+# measures (NaN where undefined) and the work done
+FIELDS = ("verdict", "grasp", "caged", "soft_deformation", "interference",
+          "escape_clearance", "capture_measure", "deformation_depth", "cells_evaluated")
+FLOAT_FIELDS = ("escape_clearance", "capture_measure", "deformation_depth")
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """The swept axes: ``names[i]`` takes the values ``values[i]`` (m or rad)."""
+    names: tuple[str, ...]
+    values: tuple[tuple[float, ...], ...]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for v in self.values)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    def points(self) -> Iterator[dict]:
+        for combo in itertools.product(*self.values):
+            yield dict(zip(self.names, combo))
+
+
+def parse_sweep(raw, hand_cls, key: str = "sweep") -> SweepSpec:
+    """Validate a ``sweep:`` mapping; errors are :class:`ParamError` naming ``sweep.NAME``."""
+    if not isinstance(raw, dict) or not raw:
+        raise ParamError(key, raw, "must be a mapping PARAM: {start, stop, num} or PARAM: [values]")
+    allowed = [k for k, p in hand_cls.PARAMS.items() if p.kind != "count"] + list(POSE_AXES)
+    names, values = [], []
+    for name, spec in raw.items():
+        k = f"{key}.{name}"
+        if name not in allowed:
+            raise ParamError(k, spec, f"cannot be swept; allowed: {', '.join(allowed)}")
+        if isinstance(spec, dict):
+            extra = set(spec) - {"start", "stop", "num"}
+            if extra or set(spec) != {"start", "stop", "num"}:
+                raise ParamError(k, spec, "a range is {start, stop, num}")
+            if not all(_number(spec[x]) for x in ("start", "stop")):
+                raise ParamError(k, spec, "start and stop must be numbers (m or rad)")
+            if isinstance(spec["num"], bool) or not isinstance(spec["num"], int) or spec["num"] < 1:
+                raise ParamError(f"{k}.num", spec["num"], "must be an integer >= 1")
+            vals = tuple(float(f"{v:.12g}") for v in np.linspace(spec["start"], spec["stop"], spec["num"]))
+        elif isinstance(spec, (list, tuple)) and spec and all(_number(v) for v in spec):
+            vals = tuple(float(v) for v in spec)
+        else:
+            raise ParamError(k, spec, "must be {start, stop, num} or a non-empty list of numbers")
+        names.append(name)
+        values.append(vals)
+    return SweepSpec(tuple(names), tuple(values))
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def point_scene(scene: Scene, point: dict, prefix: str = "sweep point ") -> Scene:
+    """The scene at one sweep point (hand parameters replaced, pose offsets added), validated."""
+    params = dict(scene.hand.params())
+    pose = list(scene.pose)
+    for name, v in point.items():
+        if name in POSE_AXES:
+            pose[POSE_AXES[name]] += v
+        else:
+            params[name] = v
+    label = ", ".join(f"{k}={v:g}" for k, v in point.items())
+    hand = type(scene.hand).from_params(params, prefix=f"{prefix}({label}): hand.params.")
+    return dataclasses.replace(scene, hand=hand, pose=tuple(pose))
+
+
+def encode(result) -> dict:
+    """One check result as the numbers stored per sweep point (see ``FIELDS``)."""
+    tri = {True: 1, False: 0, None: -1}
+    nan = float("nan")
+    return {
+        "verdict": VERDICTS.index(result.verdict),
+        "grasp": tri[result.grasp], "caged": tri[result.caged],
+        "soft_deformation": tri[result.soft_deformation], "interference": tri[result.interference],
+        "escape_clearance": nan if result.escape_clearance is None else result.escape_clearance,
+        "capture_measure": nan if result.capture_measure is None else result.capture_measure,
+        "deformation_depth": nan if result.deformation_depth is None else result.deformation_depth,
+        "cells_evaluated": result.stats["cells_evaluated"],
+    }
+
+
+def chunks(spec: SweepSpec, chunk_size: int) -> list[range]:
+    """Flat point ranges of the chunks, in order."""
+    return [range(s, min(s + chunk_size, spec.size)) for s in range(0, spec.size, chunk_size)]
+
+
+def run_chunk(scenes: list[Scene], chunk_size: int, envelope: np.ndarray) -> list[dict]:
+    """Check one chunk of point scenes (padded to ``chunk_size``, on the grid around ``envelope``)
+    and encode the real points."""
+    padded = scenes + [scenes[-1]] * (chunk_size - len(scenes))
+    return [encode(r) for r in check_many(padded, envelope=envelope)[:len(scenes)]]
+
+
+def envelope(scenes: list[Scene]) -> np.ndarray:
+    """The box around every point's hand: the grid of every chunk covers it, so all chunks share one
+    grid (comparable results, the same jitted shapes)."""
+    boxes = np.stack([hand_bounds(s) for s in scenes])
+    return np.stack([boxes[:, 0].min(0), boxes[:, 1].max(0)])
+
+
+def sweep(scene: Scene, spec: SweepSpec, chunk_size: int = DEFAULT_CHUNK,
+          on_chunk: Callable[[int, list[dict]], None] | None = None, skip=frozenset()) -> dict:
+    """Check every point of ``spec`` around ``scene``; returns ``{field: array of spec.shape}``.
+
+    ``on_chunk(i, rows)`` is called after each chunk (the store writes it there); chunks in ``skip``
+    are not computed (resume) and keep NaN / -1 here."""
+    scenes = [point_scene(scene, p) for p in spec.points()]
+    box = envelope(scenes)
+    out = {f: np.full(spec.size, np.nan if f in FLOAT_FIELDS else -1, np.float64) for f in FIELDS}
+    for i, rng in enumerate(chunks(spec, chunk_size)):
+        if i in skip:
+            continue
+        rows = run_chunk([scenes[j] for j in rng], chunk_size, box)
+        for j, row in zip(rng, rows):
+            for f in FIELDS:
+                out[f][j] = row[f]
+        if on_chunk is not None:
+            on_chunk(i, rows)
+    return {f: v.reshape(spec.shape) for f, v in out.items()}

@@ -1,0 +1,121 @@
+"""Sweeps: closed-form feasible intervals, the results store, resume after kill -9, bad input."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from cagejax import cli
+from cagejax.caging import VERDICTS
+from cagejax.config import ConfigError, load_sweep
+from cagejax.store import SweepStore
+from cagejax.sweep import sweep
+
+R, T, P = 0.02, 0.008, 0.005        # ORACLES B: disc radius, tip length, pad thickness
+
+
+def config(tmp_path, sweep_spec, name="sw", grid=(64, 64, 32), **hand):
+    data = {"object": {"shape": "disc", "params": {"radius": R}, "pose": [0.0, 0.027, 0.0]},
+            "hand": {"type": "parallel_gripper", "params": {"width": 0.05, **hand}},
+            "grid": {"resolution": list(grid)}, "sweep": sweep_spec}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return str(path)
+
+
+def test_width_sweep_matches_the_closed_form_within_one_step(tmp_path):
+    scene, spec, _ = load_sweep(config(tmp_path, {"width": {"start": 0.036, "stop": 0.062, "num": 27}}))
+    out = sweep(scene, spec)
+    w = np.asarray(spec.values[0])
+    step = w[1] - w[0]
+    grasp = w[out["verdict"] == VERDICTS.index("grasp")]
+    lo, hi = 2 * R, 2 * R + 2 * min(T, P)              # grasp iff 2R < w < 2R + 2 min(t, p)
+    assert abs(grasp.min() - lo) <= step + 1e-9 and abs(grasp.max() - hi) <= step + 1e-9
+    # never a wrong certain verdict anywhere on the axis
+    for wi, code in zip(w, out["verdict"].astype(int)):
+        v = VERDICTS[code]
+        truth = ("interference" if wi < 2 * R else "grasp" if wi < hi else
+                 "cage_only" if wi < 2 * R + 2 * T else "not_caged")
+        assert v in (truth, "unknown")
+
+
+def test_two_parameter_sweep_store_and_dataset(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"width": [0.044, 0.047, 0.053], "pad_thickness": [0.002, 0.005]})
+    out = tmp_path / "run"
+    assert cli.main(["sweep", path, "--out", str(out), "--quiet"]) == 0
+    assert "6 points" in capsys.readouterr().out
+    for f in ("config.yaml", "store.json", "summary.json", "feasible_region.png"):
+        assert (out / f).exists()
+    scene, spec, data = load_sweep(path)
+    ds = SweepStore(str(out), spec, 8).dataset()
+    assert ds["verdict"].dims == ("width", "pad_thickness") and ds["verdict"].shape == (3, 2)
+    assert np.allclose(ds["width"].values, [0.044, 0.047, 0.053])
+    v = np.vectorize(lambda c: VERDICTS[c])(ds["verdict"].values.astype(int))
+    # p = 0.002: grasp iff w < 0.044 -> w = 0.044 sits on the threshold; p = 0.005: grasp iff w < 0.050
+    assert v[1, 0] in ("cage_only", "unknown") and v[1, 1] in ("grasp", "unknown")
+    assert v[2, 1] in ("cage_only", "unknown")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["points"] == 6 and sum(summary["verdict_counts"].values()) == 6
+
+
+def test_changed_config_is_refused_then_overwritten(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    out = str(tmp_path / "run")
+    a = config(tmp_path, {"width": [0.045, 0.047]}, name="a")
+    b = config(tmp_path, {"width": [0.045, 0.048]}, name="b")
+    assert cli.main(["sweep", a, "--out", out, "--quiet"]) == 0
+    assert cli.main(["sweep", b, "--out", out, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cagejax: error:") and out in err and "--overwrite" in err
+    assert cli.main(["sweep", b, "--out", out, "--quiet", "--overwrite"]) == 0
+
+
+@pytest.mark.parametrize("spec, key", [
+    ({"widht": [0.04]}, "sweep.widht"),
+    ({"width": {"start": 0.04, "stop": 0.05}}, "sweep.width"),
+    ({"width": {"start": 0.04, "stop": 0.05, "num": 0}}, "sweep.width.num"),
+    ({"width": []}, "sweep.width"),
+    ({"width": ["wide"]}, "sweep.width"),
+    ({"width": [0.01]}, "hand.params.tip_length"),      # tips would overlap at this width
+])
+def test_bad_sweep_specs_name_the_key(tmp_path, spec, key):
+    with pytest.raises(ConfigError) as info:
+        load_sweep(config(tmp_path, spec))
+    assert key in str(info.value) and "sw.yaml" in str(info.value)
+
+
+def test_killed_sweep_resumes_to_the_same_results(tmp_path):
+    """A real `cagejax sweep` process is killed (SIGKILL) mid-run; the same command resumes it and
+    ends with the arrays of an uninterrupted run."""
+    path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.06, "num": 12}})
+    env = dict(os.environ, CAGEJAX_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "cagejax.cli", "sweep", path, "--chunk", "2", "--quiet"]
+    killed, full = tmp_path / "killed", tmp_path / "full"
+    proc = subprocess.Popen(cmd + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    done = killed / "done"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if done.exists() and len(os.listdir(done)) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the sweep finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    n_before = len(os.listdir(done))
+    assert 2 <= n_before < 6 and not (killed / "summary.json").exists()
+    subprocess.run(cmd + ["--out", str(killed)], env=env, check=True, capture_output=True)
+    subprocess.run(cmd + ["--out", str(full)], env=env, check=True, capture_output=True)
+    resumed = json.loads((killed / "summary.json").read_text())
+    assert resumed["resumed_chunks"] >= n_before
+    _, spec, _ = load_sweep(path)
+    a, b = SweepStore(str(killed), spec, 2).arrays(), SweepStore(str(full), spec, 2).arrays()
+    for f in a:
+        assert np.array_equal(a[f], b[f], equal_nan=True), f
