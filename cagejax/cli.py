@@ -82,28 +82,26 @@ def _cmd_sweep(args) -> int:
 
     from .config import load_sweep
     from .store import SweepStore
-    from .sweep import chunks, envelope, point_scene, run_chunk
+    from .sweep import chunks, sweep
     scene, spec, data = load_sweep(args.config, args.set)
     out = args.out or os.path.join("runs", scene.name)
     store = SweepStore.open(out, data, spec, args.chunk, args.overwrite, _versions())
     done = store.finished()
-    todo = [(i, r) for i, r in enumerate(chunks(spec, args.chunk)) if i not in done]
-    scenes = [point_scene(scene, p) for p in spec.points()]
-    box = envelope(scenes)
-    quiet = args.quiet or not sys.stderr.isatty()
     bar = None
-    if not quiet:
+    if not (args.quiet or not sys.stderr.isatty()):
         from tqdm import tqdm
-        bar = tqdm(total=len(todo), unit="chunk", desc=scene.name, file=sys.stderr)
+        bar = tqdm(total=len(chunks(spec, args.chunk)) - len(done), unit="chunk", desc=scene.name, file=sys.stderr)
     t0 = time.perf_counter()
-    cells = 0
-    for i, rng in todo:
-        rows = run_chunk([scenes[j] for j in rng], args.chunk, box)
+    cells = [0]
+
+    def on_chunk(i, rows):
         store.write_chunk(i, rows)
-        cells += sum(r["cells_evaluated"] for r in rows)
+        cells[0] += sum(r["cells_evaluated"] for r in rows)
         if bar is not None:
-            bar.set_postfix(cells_per_s=f"{cells / max(time.perf_counter() - t0, 1e-9):.3g}")
+            bar.set_postfix(cells_per_s=f"{cells[0] / max(time.perf_counter() - t0, 1e-9):.3g}")
             bar.update(1)
+
+    sweep(scene, spec, args.chunk, on_chunk=on_chunk, skip=done)
     if bar is not None:
         bar.close()
     elapsed = time.perf_counter() - t0
@@ -125,7 +123,9 @@ def _cmd_sweep(args) -> int:
     from .plot import sweep_map
     ax = sweep_map(ds, title=f"{scene.name}: feasible region")
     ax.figure.tight_layout()
-    ax.figure.savefig(os.path.join(out, "feasible_region.png"), dpi=100)
+    tmp = os.path.join(out, ".feasible_region.tmp.png")
+    ax.figure.savefig(tmp, dpi=100)
+    os.replace(tmp, os.path.join(out, "feasible_region.png"))     # never a half-written picture
     plt.close(ax.figure)
     counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
     print(f"{scene.name}: {spec.size} points ({counts}) in {elapsed:.1f} s -> {out}")
