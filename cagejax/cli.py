@@ -116,6 +116,10 @@ def _cmd_sweep(args) -> int:
         x = np.asarray(spec.values[0])
         g = x[codes == VERDICTS.index("grasp")]
         summary["grasp_interval"] = [float(g.min()), float(g.max())] if len(g) else None
+    from . import candidates
+    rows = candidates.pick(ds)
+    candidates.write(os.path.join(out, "candidates.csv"), rows)
+    summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
     store.write_summary(summary)
     import matplotlib
     matplotlib.use("Agg")
@@ -132,6 +136,11 @@ def _cmd_sweep(args) -> int:
     if "grasp_interval" in summary and summary["grasp_interval"]:
         lo, hi = summary["grasp_interval"]
         print(f"  grasp for {spec.names[0]} in [{lo:g}, {hi:g}]")
+    if summary["candidates"]:
+        best = summary["candidates"][0]
+        where = ", ".join(f"{n}={best[n]:g}" for n in spec.names)
+        print(f"  most robust grasp: {where} (escape clearance {best['escape_clearance'] * 1e3:+.2f} mm); "
+              f"{len(rows)} rows in candidates.csv")
     return 0
 
 

@@ -119,3 +119,24 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     a, b = SweepStore(str(killed), spec, 2).arrays(), SweepStore(str(full), spec, 2).arrays()
     for f in a:
         assert np.array_equal(a[f], b[f], equal_nan=True), f
+
+
+def test_candidates_are_deep_in_the_region_and_controls_just_outside(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"width": {"start": 0.036, "stop": 0.062, "num": 27}})
+    out = tmp_path / "run"
+    assert cli.main(["sweep", path, "--out", str(out), "--quiet"]) == 0
+    assert "most robust grasp" in capsys.readouterr().out
+    import csv
+    rows = list(csv.DictReader(open(out / "candidates.csv")))
+    cand = [r for r in rows if r["role"] == "candidate"]
+    ctrl = [r for r in rows if r["role"] == "negative_control"]
+    assert cand and ctrl
+    # the grasp interval is (0.040, 0.050): the most robust width sits in its middle
+    assert abs(float(cand[0]["width"]) - 0.045) <= 0.0015
+    assert all(r["verdict"] == "grasp" for r in cand)
+    assert float(cand[0]["region_distance"]) >= float(cand[-1]["region_distance"])
+    for r in ctrl:
+        assert r["verdict"] in ("cage_only", "not_caged") and 0.050 <= float(r["width"]) <= 0.056
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["candidates"][0]["width"] == float(cand[0]["width"])

@@ -1,0 +1,72 @@
+"""Candidates from a sweep: the most robust grasps, and negative controls just outside the region.
+
+Robustness of a certified ``grasp`` point = its distance to the nearest sweep point that is not a
+certain grasp, in grid steps of the swept axes (so every axis counts alike), then its penetration
+needed to escape (``-escape_clearance``). Negative controls are certain non-grasps (``cage_only``,
+``not_caged``) next to the region: the configurations that physics should see fail.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+
+import numpy as np
+
+from .caging import VERDICTS
+
+GRASP = VERDICTS.index("grasp")
+CONTROL_VERDICTS = (VERDICTS.index("cage_only"), VERDICTS.index("not_caged"))
+
+
+def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
+    """Rows ``{role, rank, <axis values>, verdict, region_distance, escape_clearance, …}`` of the ``k``
+    most robust grasps and up to ``controls`` negative controls of a sweep Dataset."""
+    dims = list(ds["verdict"].dims)
+    verdict = ds["verdict"].values.astype(int)
+    idx = np.argwhere(np.ones(verdict.shape, bool))                # every point, C order
+    flat = verdict.ravel()
+    inside = flat == GRASP
+    outside_idx = idx[~inside]
+    if len(outside_idx):
+        d = np.sqrt(((idx[:, None, :] - outside_idx[None, :, :]) ** 2).sum(-1)).min(1)
+    else:
+        d = np.full(len(idx), np.inf)
+    esc = ds["escape_clearance"].values.ravel()
+    depth = ds["deformation_depth"].values.ravel()
+
+    def row(i, role, rank):
+        r = {"role": role, "rank": rank}
+        for a, name in enumerate(dims):
+            r[name] = float(ds[name].values[idx[i, a]])
+        r.update({"verdict": VERDICTS[flat[i]], "region_distance": float(d[i]) if inside[i] else 0.0,
+                  "escape_clearance": float(esc[i]), "deformation_depth": float(depth[i])})
+        return r
+
+    best = sorted(np.nonzero(inside)[0], key=lambda i: (-d[i], np.nan_to_num(esc[i], nan=np.inf)))[:k]
+    out = [row(i, "candidate", n + 1) for n, i in enumerate(best)]
+    if inside.any():
+        grasp_idx = idx[inside]
+        gap = np.sqrt(((idx[:, None, :] - grasp_idx[None, :, :]) ** 2).sum(-1)).min(1)
+        ctrl = [i for i in np.argsort(gap, kind="stable") if flat[i] in CONTROL_VERDICTS][:controls]
+        out += [row(i, "negative_control", n + 1) for n, i in enumerate(ctrl)]
+    return out
+
+
+def to_csv(rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def write(path: str, rows: list[dict]) -> None:
+    """``candidates.csv``, written atomically."""
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(to_csv(rows))
+    os.replace(tmp, path)
