@@ -167,6 +167,12 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
         key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
         raise ConfigError(source, key, e.value, e.allowed) from None
 
+    if "sweep" in data:                       # checked here too: a typo never passes silently
+        from .sweep import parse_sweep
+        try:
+            parse_sweep(data["sweep"], type(hand_obj))
+        except ParamError as e:
+            raise ConfigError(source, e.key, e.value, e.allowed) from None
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")

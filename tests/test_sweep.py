@@ -140,3 +140,11 @@ def test_candidates_are_deep_in_the_region_and_controls_just_outside(tmp_path, m
         assert r["verdict"] in ("cage_only", "not_caged") and 0.050 <= float(r["width"]) <= 0.056
     summary = json.loads((out / "summary.json").read_text())
     assert summary["candidates"][0]["width"] == float(cand[0]["width"])
+
+
+def test_check_also_refuses_a_bad_sweep_key(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"widht": [0.04]})
+    assert cli.main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert "sweep.widht" in err and "allowed: width" in err
