@@ -1,5 +1,6 @@
-"""Command line: ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]`` and
-``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet]``.
+"""Command line: ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]``,
+``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet]`` and ``cagejax run`` (the same
+options: sweep, candidates, report.md).
 
 Exit status: 0 whenever an answer was produced (any verdict), 2 for bad input (the message names the
 file, the key, the value and what is allowed), 1 for an internal error.
@@ -77,10 +78,26 @@ def _versions() -> dict:
     return {"cagejax": __version__, "jax": jax.__version__, "numpy": numpy.__version__}
 
 
-def _cmd_sweep(args) -> int:
+def _save(fig, path: str) -> None:
+    """Save a figure without ever leaving a half-written file."""
+    import matplotlib.pyplot as plt
+    tmp = os.path.join(os.path.dirname(path), ".tmp-" + os.path.basename(path))
+    fig.savefig(tmp, dpi=100)
+    os.replace(tmp, path)
+    plt.close(fig)
+
+
+def _do_sweep(args):
+    """Sweep into the results store (resuming), then summary.json, candidates.csv and the plot."""
     import time
 
+    import matplotlib
+    matplotlib.use("Agg")
+
+    from . import candidates
+    from .caging import VERDICTS
     from .config import load_sweep
+    from .plot import sweep_map
     from .store import SweepStore
     from .sweep import chunks, sweep
     scene, spec, data = load_sweep(args.config, args.set)
@@ -106,7 +123,6 @@ def _cmd_sweep(args) -> int:
         bar.close()
     elapsed = time.perf_counter() - t0
     ds = store.dataset()
-    from .caging import VERDICTS
     codes = ds["verdict"].values.astype(int).ravel()
     summary = {"config": scene.name, "axes": {n: list(v) for n, v in zip(spec.names, spec.values)},
                "points": spec.size, "chunks": len(chunks(spec, args.chunk)), "resumed_chunks": len(done),
@@ -116,24 +132,16 @@ def _cmd_sweep(args) -> int:
         x = np.asarray(spec.values[0])
         g = x[codes == VERDICTS.index("grasp")]
         summary["grasp_interval"] = [float(g.min()), float(g.max())] if len(g) else None
-    from . import candidates
     rows = candidates.pick(ds)
     candidates.write(os.path.join(out, "candidates.csv"), rows)
     summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
     store.write_summary(summary)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from .plot import sweep_map
     ax = sweep_map(ds, title=f"{scene.name}: feasible region")
     ax.figure.tight_layout()
-    tmp = os.path.join(out, ".feasible_region.tmp.png")
-    ax.figure.savefig(tmp, dpi=100)
-    os.replace(tmp, os.path.join(out, "feasible_region.png"))     # never a half-written picture
-    plt.close(ax.figure)
+    _save(ax.figure, os.path.join(out, "feasible_region.png"))
     counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
     print(f"{scene.name}: {spec.size} points ({counts}) in {elapsed:.1f} s -> {out}")
-    if "grasp_interval" in summary and summary["grasp_interval"]:
+    if summary.get("grasp_interval"):
         lo, hi = summary["grasp_interval"]
         print(f"  grasp for {spec.names[0]} in [{lo:g}, {hi:g}]")
     if summary["candidates"]:
@@ -141,6 +149,54 @@ def _cmd_sweep(args) -> int:
         where = ", ".join(f"{n}={best[n]:g}" for n in spec.names)
         print(f"  most robust grasp: {where} (escape clearance {best['escape_clearance'] * 1e3:+.2f} mm); "
               f"{len(rows)} rows in candidates.csv")
+    return scene, spec, out, summary, rows
+
+
+def _cmd_sweep(args) -> int:
+    _do_sweep(args)
+    return 0
+
+
+def _cmd_run(args) -> int:
+    """The main job: sweep -> candidates -> report.md (physics verification joins with issue 4)."""
+    import matplotlib.pyplot as plt
+
+    from .caging import check
+    from .plot import cspace_slice, draw_scene
+    from .sweep import point_scene
+    scene, spec, out, summary, rows = _do_sweep(args)
+    lines = [f"# {scene.name}", "", scene.config.get("description", "") if scene.config else "", "",
+             f"Sweep of {', '.join(spec.names)}: {summary['points']} points, "
+             + ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n) + ".", ""]
+    if summary.get("grasp_interval"):
+        lo, hi = summary["grasp_interval"]
+        lines += [f"Certified grasps for {spec.names[0]} in [{lo:g}, {hi:g}].", ""]
+    lines += ["![feasible region](feasible_region.png)", ""]
+    if rows:
+        keys = list(rows[0])
+        units = {"escape_clearance": " (m)", "deformation_depth": " (m)", "region_distance": " (steps)"}
+        lines += ["| " + " | ".join(k + units.get(k, "") for k in keys) + " |", "|" + "---|" * len(keys)]
+        for r in rows:
+            lines.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values()) + " |")
+        lines.append("")
+    best = summary["candidates"][0] if summary["candidates"] else None
+    if best is not None:
+        point = {n: best[n] for n in spec.names}
+        res = check(point_scene(scene, point))
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
+        draw_scene(point_scene(scene, point), ax=axes[0], title=f"most robust grasp: {res.verdict}")
+        cspace_slice(res, ax=axes[1])
+        fig.tight_layout()
+        _save(fig, os.path.join(out, "best_candidate.png"))
+        where = ", ".join(f"{n} = {v:g}" for n, v in point.items())
+        lines += ["## Most robust grasp", "", f"{where}, re-checked on its own grid: verdict **{res.verdict}**, escape clearance "
+                  f"{res.escape_clearance * 1e3:+.2f} mm, deformation depth "
+                  f"{(res.deformation_depth or float('nan')) * 1e3:.2f} mm.", "",
+                  "![most robust grasp](best_candidate.png)", ""]
+    lines += ["Physics verification of the candidates is not part of this run yet.", ""]
+    from .store import _atomic_write
+    _atomic_write(os.path.join(out, "report.md"), "\n".join(lines))
+    print(f"  report: {os.path.join(out, 'report.md')}")
     return 0
 
 
@@ -153,14 +209,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="override a config key (dotted path, YAML value), e.g. hand.params.width=0.05")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_check)
-    p = sub.add_parser("sweep", help="sweep hand parameters (the config's sweep: key) into a results store")
-    p.add_argument("config", help="YAML config file with a sweep: key")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
-    p.add_argument("--out", help="results directory (default: runs/<config name>)")
-    p.add_argument("--overwrite", action="store_true", help="replace results of a different config in --out")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--chunk", type=int, default=8, help="sweep points per batch (default 8)")
-    p.set_defaults(func=_cmd_sweep)
+    for name, func, text in (("sweep", _cmd_sweep, "sweep hand parameters (the config's sweep: key) into a results store"),
+                             ("run", _cmd_run, "the main job: sweep, candidates and report.md")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("config", help="YAML config file with a sweep: key")
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+        p.add_argument("--out", help="results directory (default: runs/<config name>)")
+        p.add_argument("--overwrite", action="store_true", help="start afresh, replacing results in --out")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--chunk", type=int, default=8, help="sweep points per batch (default 8)")
+        p.set_defaults(func=func)
     args = parser.parse_args(argv)
 
     from .config import ConfigError

@@ -148,3 +148,16 @@ def test_check_also_refuses_a_bad_sweep_key(tmp_path, capsys, monkeypatch):
     assert cli.main(["check", path]) == 2
     err = capsys.readouterr().err
     assert "sweep.widht" in err and "allowed: width" in err
+
+
+def test_run_writes_the_report(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"width": {"start": 0.04, "stop": 0.052, "num": 7}})
+    out = tmp_path / "run"
+    assert cli.main(["run", path, "--out", str(out), "--quiet"]) == 0
+    report = (out / "report.md").read_text()
+    for f in ("feasible_region.png", "best_candidate.png", "candidates.csv", "summary.json", "results.zarr"):
+        assert (out / f).exists(), f
+        if f.endswith(".png"):
+            assert f"({f})" in report
+    assert "| candidate | 1 |" in report and "verdict **grasp**" in report
