@@ -1,0 +1,82 @@
+"""Benchmark of a width sweep: batched ``cagejax.sweep`` against sequential ``cagejax.check`` calls.
+
+    python bench/sweep2d.py [--config configs/fig4_cross_parallel_gripper.yaml] [--points 64]
+                            [--resolution 128 128 64] [--max-refinements N] [--repeats 3]
+
+Sweeps the config's first swept parameter over ``--points`` values spanning its range, at the given
+resolution, after one warm-up sweep (compilation). Prints the warm median, configurations/s, the
+verdict counts, and the same configurations checked one by one with ``cagejax.check`` in the same
+run (the baseline), with the ratio. Never asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=os.path.join(ROOT, "configs", "fig4_cross_parallel_gripper.yaml"))
+    ap.add_argument("--points", type=int, default=64)
+    ap.add_argument("--resolution", type=int, nargs=3, default=[128, 128, 64])
+    ap.add_argument("--max-refinements", type=int, default=None,
+                    help="override grid.max_refinements (default: the config's)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--chunk", type=int, default=8)
+    args = ap.parse_args()
+
+    import jax
+    import numpy as np
+
+    import cagejax
+    from cagejax.caging import VERDICTS
+    from cagejax.config import load_sweep
+    from cagejax.sweep import SweepSpec, point_scene, sweep
+
+    overrides = [f"grid.resolution=[{','.join(map(str, args.resolution))}]"]
+    if args.max_refinements is not None:
+        overrides.append(f"grid.max_refinements={args.max_refinements}")
+    scene, spec, _ = load_sweep(args.config, overrides)
+    name, vals = spec.names[0], spec.values[0]
+    spec = SweepSpec((name,), (tuple(float(v) for v in np.linspace(min(vals), max(vals), args.points)),))
+    print(f"jax {jax.__version__} {jax.devices()}, {os.cpu_count()} CPUs; {scene.name}: {args.points} values of "
+          f"{name} in [{min(vals):g}, {max(vals):g}], grid {args.resolution}, "
+          f"max_refinements {scene.grid.max_refinements}, chunk {args.chunk}")
+
+    t0 = time.perf_counter()
+    out = sweep(scene, spec, args.chunk)
+    first = time.perf_counter() - t0
+    warm = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        sweep(scene, spec, args.chunk)
+        warm.append(time.perf_counter() - t0)
+    scenes = [point_scene(scene, p) for p in spec.points()]
+    cagejax.check(scenes[0], keep_fields=False)
+    seq = []
+    for _ in range(max(1, args.repeats // 2)):
+        t0 = time.perf_counter()
+        for s in scenes:
+            cagejax.check(s, keep_fields=False)
+        seq.append(time.perf_counter() - t0)
+    codes = out["verdict"].astype(int).ravel()
+    counts = ", ".join(f"{v} {int((codes == i).sum())}" for i, v in enumerate(VERDICTS) if (codes == i).any())
+    ws, ss = statistics.median(warm), statistics.median(seq)
+    cells = int(out["cells_evaluated"].sum())
+    print(f"verdicts: {counts}")
+    print(f"sweep (batched): first {first:.2f} s (incl. compile), warm median {ws:.2f} s "
+          f"[{min(warm):.2f}-{max(warm):.2f}], {args.points / ws:.1f} configurations/s, {cells / ws:.3g} cells/s")
+    print(f"sequential check x {args.points}: median {ss:.2f} s, {args.points / ss:.1f} configurations/s")
+    print(f"ratio sequential / batched: {ss / ws:.2f}x   (issue targets: warm <= 10 s, stretch 4 s; ratio >= 3x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
