@@ -197,9 +197,9 @@ def hand_count_per_config(geom) -> int:
 
 
 def sdf_evals_per_config(geom) -> int:
-    """Point-SDF evaluations per configuration, counted as ``clearance.evaluate`` counts them."""
-    n_parts = geom.rigid.count + geom.soft.count
-    return int(geom.samples.shape[0]) * n_parts + 5 * n_parts
+    """Point-SDF evaluations per configuration, counted as the check counts them."""
+    from cagejax.cspace.clearance import sdf_evaluations_per_config
+    return sdf_evaluations_per_config(geom)
 
 
 def kernel_throughput(scene, reps: int = 10) -> dict:

@@ -219,13 +219,13 @@ def _samples(shape: Shape, spacing: float) -> jnp.ndarray:
     return jnp.asarray(sampling.pad_to_multiple(shape.boundary_samples(spacing)), jnp.float32)
 
 
-def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int, counter: dict) -> list:
+def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int) -> list:
     """Certified ``q[b] ∈ Cfree`` tests (hand ``b``): True = certainly interferes, False = certainly
     free, None = unknown after ``refinements`` finer boundary samplings."""
     out = [None] * len(q)
     todo = np.arange(len(q))
     for _ in range(refinements + 1):
-        raw = _cl.evaluate(geom, q[todo], todo, counter)
+        raw = _cl.evaluate(geom, q[todo], todo)
         b = _cl.bounds(geom, raw, q[todo], np.zeros(q.shape[1]), 0.0, todo)
         for j, i in enumerate(todo):
             out[i] = True if b[2, j] < 0 else (False if b[0, j] > 0 else None)
@@ -237,9 +237,9 @@ def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int, cou
     return out
 
 
-def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, which: np.ndarray, counter: dict) -> np.ndarray:
+def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, which: np.ndarray) -> np.ndarray:
     centres = grid.centres(np.stack(np.unravel_index(flat_idx, grid.shape), -1))
-    raw = _cl.evaluate(geom, centres, which, counter)
+    raw = _cl.evaluate(geom, centres, which)
     return _cl.bounds(geom, raw, centres, grid.half_widths(), grid.motion_bound(geom.radius), which)
 
 
@@ -325,7 +325,6 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
     prep = prepare_many(scenes, envelope)
     geom, q = prep.geom, prep.q
     n = len(scenes)
-    counter: dict = {}
     cells = np.zeros(n, np.int64)
     sdf_evals = np.zeros(n, np.int64)
     stats = [dict() for _ in range(n)]
@@ -333,15 +332,14 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
 
     def evaluate(grid, idx, which):
         t0 = time.perf_counter()
-        out = _evaluate_cells(geom, grid, idx, which, counter)
+        out = _evaluate_cells(geom, grid, idx, which)
         np.add.at(cells, which, 1)
-        n_parts = geom.rigid.count + geom.soft.count
-        np.add.at(sdf_evals, which, len(geom.samples) * n_parts + 4 * n_parts)
+        np.add.at(sdf_evals, which, _cl.sdf_evaluations_per_config(geom))
         timing["clearance"] += time.perf_counter() - t0
         return out
 
     t0 = time.perf_counter()
-    interference = _point_interference(geom, q, spec.max_refinements + 2, counter)
+    interference = _point_interference(geom, q, spec.max_refinements + 2)
     np.add.at(cells, np.arange(n), 1)
     timing["clearance"] += time.perf_counter() - t0
     scale = 2 * math.pi / prep.period if prep.period else 2 * math.pi
@@ -426,11 +424,11 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
         idx = np.concatenate(parts)
         which = np.repeat(np.array(live), [len(p) for p in parts])
         rows = np.repeat(np.arange(m), [len(p) for p in parts])
-        k_under = upsample_batch(k_under)
+        k_under = upsample(k_under, batch_axes=1)
         region = [upsample(k_over[i]) for i in range(m)]
-        k_over = upsample_batch(k_over)
+        k_over = upsample(k_over, batch_axes=1)
         grid = grid.refined()
-        fields = upsample_batch(fields.reshape((m * 6,) + fields.shape[2:])).reshape((m, 6, grid.size))
+        fields = upsample(fields, batch_axes=2).reshape((m, 6, grid.size))
         if len(idx):
             fields[rows, :, idx] = evaluate(grid, idx, which).T
         fields = fields.reshape((m, 6) + grid.shape)
@@ -439,10 +437,3 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
     timings = {"total_s": time.perf_counter() - t_start, "clearance_s": timing["clearance"],
                "topology_s": timing["topology"]}
     return [dataclasses.replace(r, timings=timings) for r in results]
-
-
-def upsample_batch(a: np.ndarray) -> np.ndarray:
-    """:func:`upsample` of every item along the leading axis."""
-    for ax in range(1, a.ndim):
-        a = np.repeat(a, 2, axis=ax)
-    return a

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 
 import numpy as np
 
@@ -66,7 +65,5 @@ def to_csv(rows: list[dict]) -> str:
 
 def write(path: str, rows: list[dict]) -> None:
     """``candidates.csv``, written atomically."""
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(to_csv(rows))
-    os.replace(tmp, path)
+    from .store import atomic_write
+    atomic_write(path, to_csv(rows))

@@ -194,13 +194,14 @@ def _cmd_run(args) -> int:
                   f"{(res.deformation_depth or float('nan')) * 1e3:.2f} mm.", "",
                   "![most robust grasp](best_candidate.png)", ""]
     lines += ["Physics verification of the candidates is not part of this run yet.", ""]
-    from .store import _atomic_write
-    _atomic_write(os.path.join(out, "report.md"), "\n".join(lines))
+    from .store import atomic_write
+    atomic_write(os.path.join(out, "report.md"), "\n".join(lines))
     print(f"  report: {os.path.join(out, 'report.md')}")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .sweep import DEFAULT_CHUNK
     parser = argparse.ArgumentParser(prog="cagejax", description="Certified caging-based grasping.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("check", help="check one hand configuration and object pose")
@@ -217,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--out", help="results directory (default: runs/<config name>)")
         p.add_argument("--overwrite", action="store_true", help="start afresh, replacing results in --out")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
-        p.add_argument("--chunk", type=int, default=8, help="sweep points per batch (default 8)")
+        p.add_argument("--chunk", type=int, default=DEFAULT_CHUNK, help=f"sweep points per batch (default {DEFAULT_CHUNK})")
         p.set_defaults(func=func)
     args = parser.parse_args(argv)
 

@@ -120,8 +120,9 @@ def sweep_map(ds, ax=None, title: str | None = None):
     from matplotlib.patches import Patch
 
     from .caging import VERDICTS
-    ax = _axes(ax) if ax is not None or len(ds.dims) != 1 else plt.subplots(figsize=(7, 3.5))[1]
     dims = list(ds["verdict"].dims)
+    if ax is None:
+        ax = plt.subplots(figsize=(7, 3.5) if len(dims) == 1 else (6, 4.5))[1]
     sel = {d: ds.sizes[d] // 2 for d in dims[2:]}
     v = ds.isel(sel) if sel else ds
     cmap = ListedColormap([VERDICT_COLOURS[k] for k in VERDICTS])

@@ -34,7 +34,8 @@ class StoreError(ValueError):
     """A results directory that cannot be used as asked (message names the directory)."""
 
 
-def _atomic_write(path: str, text: str) -> None:
+def atomic_write(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` so that it is either absent, old or complete, never half-written."""
     d = os.path.dirname(path) or "."
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")
     with os.fdopen(fd, "w", encoding="utf-8") as f:
@@ -78,10 +79,10 @@ class SweepStore:
         if not os.path.exists(meta_path):
             os.makedirs(os.path.join(path, "done"), exist_ok=True)
             cls._create_arrays(path, spec, chunk_size)
-            _atomic_write(os.path.join(path, "config.yaml"), yaml.safe_dump(config, sort_keys=False))
+            atomic_write(os.path.join(path, "config.yaml"), yaml.safe_dump(config, sort_keys=False))
             meta = {"fingerprint": fp, "chunk_size": chunk_size, "axes": list(spec.names),
                     "shape": list(spec.shape), "versions": versions or {}}
-            _atomic_write(meta_path, json.dumps(meta, indent=2))
+            atomic_write(meta_path, json.dumps(meta, indent=2))
         return cls(path, spec, chunk_size)
 
     @staticmethod
@@ -106,7 +107,7 @@ class SweepStore:
         start = index * self.chunk_size
         for f in FIELDS:
             self.group[f][start:start + len(rows)] = np.asarray([r[f] for r in rows])
-        _atomic_write(os.path.join(self.path, "done", f"{index}.done"), "")
+        atomic_write(os.path.join(self.path, "done", f"{index}.done"), "")
 
     def arrays(self) -> dict:
         """``{field: array of the sweep's shape}`` as stored."""
@@ -124,4 +125,4 @@ class SweepStore:
                                                       "conditions": "1 true, 0 false, -1 unknown"})
 
     def write_summary(self, summary: dict) -> None:
-        _atomic_write(os.path.join(self.path, "summary.json"), json.dumps(summary, indent=2))
+        atomic_write(os.path.join(self.path, "summary.json"), json.dumps(summary, indent=2))

@@ -157,8 +157,15 @@ class Geometry:
     bbox_all: np.ndarray          # … of rigid ∪ soft parts
 
 
-def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None,
-             counter: dict | None = None) -> np.ndarray:
+def sdf_evaluations_per_config(geom: Geometry) -> int:
+    """Point-SDF evaluations of one configuration: every boundary sample against every part (rigid
+    and soft, inactive ones included: they are evaluated too), plus 4 reference points per part
+    against the object."""
+    n_parts = geom.rigid.count + geom.soft.count
+    return int(geom.samples.shape[0]) * n_parts + 4 * n_parts
+
+
+def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at ``configs[N, d]`` against hands ``which[N]`` (default: hand
     0), in fixed chunks (the last one padded)."""
     n = len(configs)
@@ -174,10 +181,6 @@ def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = Non
         pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose,
                                      jnp.asarray(part, jnp.float32), jnp.asarray(hand)))
     out = np.concatenate([np.asarray(r) for r in pending], 1)[:, :n] if pending else np.empty((N_RAW, 0), np.float32)
-    if counter is not None:
-        counter["configs"] = counter.get("configs", 0) + n
-        n_parts = geom.rigid.count + geom.soft.count
-        counter["sdf_evals"] = counter.get("sdf_evals", 0) + n * (len(geom.samples) * n_parts + 4 * n_parts)
     return out
 
 

@@ -108,9 +108,10 @@ class Grid:
         return float(np.prod(self.cell_size))
 
 
-def upsample(a: np.ndarray) -> np.ndarray:
-    """Every cell's value copied to its ``2^d`` children."""
-    for ax in range(a.ndim):
+def upsample(a: np.ndarray, batch_axes: int = 0) -> np.ndarray:
+    """Every cell's value copied to its ``2^d`` children (the first ``batch_axes`` axes are not grid
+    axes: a batch of grids)."""
+    for ax in range(batch_axes, a.ndim):
         a = np.repeat(a, 2, axis=ax)
     return a
 
