@@ -1,12 +1,13 @@
 """Benchmark of a width sweep: batched ``cagejax.sweep`` against sequential ``cagejax.check`` calls.
 
     python bench/sweep2d.py [--config configs/fig4_cross_parallel_gripper.yaml] [--points 64]
-                            [--resolution 128 128 64] [--max-refinements N] [--repeats 3]
+                            [--resolution 128 128 64] [--max-refinements N] [--repeats 3] [--devices N]
 
 Sweeps the config's first swept parameter over ``--points`` values spanning its range, at the given
 resolution, after one warm-up sweep (compilation). Prints the warm median, configurations/s, the
 verdict counts, and the same configurations checked one by one with ``cagejax.check`` in the same
-run (the baseline), with the ratio. Never asserts a time.
+run (the baseline), with the ratio. ``--devices N`` runs on N XLA CPU host devices (the kernel's
+configurations sharded over them, as on several GPUs). Never asserts a time.
 """
 
 from __future__ import annotations
@@ -30,7 +31,11 @@ def main() -> int:
                     help="override grid.max_refinements (default: the config's)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--chunk", type=int, default=8)
+    ap.add_argument("--devices", type=int, default=None, help="XLA CPU host devices (default: as configured)")
     args = ap.parse_args()
+    if args.devices:
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + f" --xla_force_host_platform_device_count={args.devices}").strip()
 
     import jax
     import numpy as np

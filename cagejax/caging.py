@@ -35,7 +35,7 @@ import numpy as np
 
 from .cspace import clearance as _cl
 from .cspace.grid import Grid, children, upsample
-from .cspace.topology import bottleneck_fill
+from .cspace.topology import bottleneck_fill, widest_path
 from .geometry import sampling, sdf as _sdf
 from .hands.base import Hand
 from .shapes.base import Shape
@@ -87,6 +87,19 @@ class CSpace:
     component_under: np.ndarray
     q_obj: np.ndarray
 
+    def escape_path(self):
+        """The escape witness of the nominal fill: object configurations ``[L, d]`` (world frame; m, m,
+        rad) of a shortest cell path from ``q_obj`` to the outer ring along which the nominal clearance
+        to the rigid parts never drops below the escape clearance, and that value (m). A positive value
+        is a free escape; a negative one is the least penetration of the rigid parts an escape needs.
+        ``(None, None)`` if the fill never reaches the ring."""
+        g = self.grid
+        cells, value = widest_path(self.fields[1], self.fill, g.cells_containing(self.q_obj), g.outer_ring(),
+                                   g.periodic)
+        if cells is None:
+            return None, None
+        return g.centres(cells), value
+
 
 @dataclasses.dataclass(frozen=True)
 class CageResult:
@@ -102,12 +115,17 @@ class CageResult:
     timings: dict
     stats: dict
     cspace: CSpace | None = dataclasses.field(default=None, repr=False, compare=False)
+    pose_tolerance_translation: float | None = None   # m
+    pose_tolerance_rotation: float | None = None      # rad
+    pose_tolerance_ball: float | None = None          # m, in the (x, y, ρ·θ) metric
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON object of ``cagejax check --json`` (DESIGN §4). Lengths in m, capture in m²·rad."""
+        """The JSON object of ``cagejax check --json`` (DESIGN §4). Lengths in m, capture in m²·rad,
+        the rotation tolerance in rad."""
         d = {k: getattr(self, k) for k in ("verdict", "grasp", "caged", "soft_deformation", "interference",
                                            "escape_clearance", "capture_measure", "deformation_depth",
-                                           "resolution", "timings")}
+                                           "pose_tolerance_translation", "pose_tolerance_rotation",
+                                           "pose_tolerance_ball", "resolution", "timings")}
         d.update(self.stats)
         return d
 
@@ -308,6 +326,103 @@ def _analyse(fields, grid: Grid, q, interference, known_under, region, stats):
     return caged, soft, k_over, k_under
 
 
+def pose_tolerance(component: np.ndarray, grid: Grid, q: np.ndarray, radius: float) -> tuple[float, float, float]:
+    """Certified pose-error tolerances of a grasp (lower bounds), from ``component`` = ``K⁻``: cells
+    certainly free of the rigid parts and joined to ``q_obj`` through such cells. Every pose in the
+    union of its cells lies in the caged free component of ``q_obj``, so an object placed anywhere
+    within the returned distances of ``q_obj`` is still caged (and grasped: the soft condition is a
+    property of that component). Returns, each the distance from ``q`` to the nearest cell outside
+    the component:
+
+    - translation (m): over poses with the same θ;
+    - rotation (rad): over poses with the same x, y; at most π (any rotation), π for a grid without
+      a θ axis (a disc);
+    - ball (m): in the metric ``sqrt(dx² + dy² + (ρ dθ)²)`` (``radius`` = ρ, the object's
+      circumradius: no object point moves farther than that distance).
+    """
+    q = np.asarray(q, np.float64)
+    box = _crop(component, grid)
+    box = box if box is not None else (slice(None),) * grid.ndim
+    outside = ~component[box]
+    if not outside.any():
+        return 0.0, 0.0, 0.0
+    size = grid.cell_size
+    gaps = []
+    for a in range(grid.ndim):
+        n0 = box[a].start or 0
+        centre = grid.lower[a] + (n0 + np.arange(outside.shape[a]) + 0.5) * size[a]
+        d = q[a] - centre
+        if grid.periodic[a]:
+            period = grid.upper[a] - grid.lower[a]
+            d = np.mod(d + 0.5 * period, period) - 0.5 * period
+        gap = np.abs(d) - 0.5 * size[a]
+        gaps.append(np.where(gap > 1e-9 * size[a], gap, 0.0))   # q on a cell face touches both cells
+    t = grid.translation_axes
+    shape1 = lambda a: [-1 if b == a else 1 for b in range(grid.ndim)]  # noqa: E731
+    sq_t = sum(gaps[a].reshape(shape1(a)) ** 2 for a in range(t))
+    if grid.ndim == t:
+        r = float(np.sqrt(np.min(np.where(outside, sq_t, np.inf))))
+        return r, math.pi, r
+    g_th = gaps[t].reshape(shape1(t))
+    same_theta = g_th == 0
+    trans = float(np.sqrt(np.min(np.where(outside & same_theta, sq_t, np.inf))))
+    same_xy = sq_t == 0
+    rot = float(np.min(np.where(outside & same_xy, g_th, np.inf)))
+    ball = float(np.sqrt(np.min(np.where(outside, sq_t + (radius * g_th) ** 2, np.inf))))
+    return trans, min(rot, math.pi), ball
+
+
+def _local_pose_tolerance(geom, grid: Grid, q: np.ndarray, hand: int, k_over: np.ndarray
+                          ) -> tuple[float, float, float]:
+    """Sharper pose tolerances from a local refinement: the block of cells around ``q_obj`` that the
+    tolerance can reach (the nearest cell outside ``K⁺`` bounds it: no pose there is in the component)
+    is re-evaluated on cells 4× finer along θ and 2× along x, y (4× without a θ axis: the rotation
+    term of δ dominates at the usual resolutions), with boundary samples to match; its certainly
+    free cells joined to ``q_obj`` inside the block form a smaller ``K⁻`` (a path inside the block is a
+    path), and the block's border counts as outside. Same certificate, smaller δ."""
+    reach = pose_tolerance(k_over, grid, q, geom.radius)            # upper bounds, per kind
+    size = grid.cell_size
+    t = grid.translation_axes
+    radius = [max(reach[0], reach[2])] * t + [max(reach[1], reach[2] / max(geom.radius, 1e-12))] * (grid.ndim - t)
+    lower, upper, shape, periodic = [], [], [], []
+    for a in range(grid.ndim):
+        whole = grid.periodic[a] and 2 * radius[a] >= grid.upper[a] - grid.lower[a]
+        periodic.append(whole)
+        f = 4 if (a >= t or grid.ndim == t) else 2
+        if whole:                                                # the whole θ period, wrapping
+            lo, n = grid.lower[a], grid.shape[a]
+        else:
+            k = int(np.floor((q[a] - grid.lower[a]) / size[a]))
+            m = int(np.ceil(radius[a] / size[a])) + 1
+            step = 8 // f                                        # n * f a multiple of 8: few jitted shapes
+            n = -(-(2 * m + 1) // step) * step
+            lo = grid.lower[a] + (k - m) * size[a]
+        lower.append(lo)
+        upper.append(lo + n * size[a])
+        shape.append(n * f)
+    block = Grid(tuple(lower), tuple(upper), tuple(shape), tuple(periodic), t)
+    if block.size > 2_000_000:                                   # too large to be worth it
+        return 0.0, 0.0, 0.0
+    h = min(geom.spacing, block.motion_bound(geom.radius))
+    fine = dataclasses.replace(geom, spacing=h, samples=_samples(geom.shape, h))
+    b = _evaluate_cells(fine, block, np.arange(block.size), np.full(block.size, hand))
+    free = (b[0] > 0).reshape(block.shape)
+    border = np.zeros(block.shape, bool)
+    for a in range(block.ndim):
+        if block.periodic[a]:
+            continue
+        idx = [slice(None)] * block.ndim
+        idx[a] = [0, -1]
+        border[tuple(idx)] = True
+    free &= ~border
+    seed = block.cells_containing(q) & free
+    if not seed.any():
+        return 0.0, 0.0, 0.0
+    w, _, _ = bottleneck_fill(jnp.asarray(free), jnp.asarray(seed), jnp.zeros(block.shape, bool),
+                              jnp.asarray(False), periodic=block.periodic)
+    return pose_tolerance(np.asarray(w), block, q, geom.radius)
+
+
 def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     """Certified caging-based-grasp check of one scene (see the module docstring)."""
     return check_many([scene], keep_fields)[0]
@@ -368,12 +483,22 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
         k_nom = w_nom >= 0
         enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
         cs = CSpace(grid, fb, w_nom, k_over_b, k_under_b, q[b]) if keep_fields else None
+        verdict = verdict_of(interference[b], caged_b, soft_b)
+        tol = (None, None, None)
+        if verdict == "grasp":
+            # K⁻ at this level (a scene certain early carries only the coarser levels' K⁻)
+            free = fb[0] > 0
+            k_under_b = _fill(free, (seed | k_under_b) & free, np.zeros(grid.shape, bool), False, grid, stats[b],
+                              k_over_b) | k_under_b
+            tol = pose_tolerance(k_under_b, grid, q[b], geom.radius)
+            local = _local_pose_tolerance(geom, grid, q[b], b, k_over_b)
+            tol = tuple(max(x, y) for x, y in zip(tol, local))
         results[b] = CageResult(
-            verdict_of(interference[b], caged_b, soft_b), _and3(caged_b, soft_b), caged_b, soft_b,
+            verdict, _and3(caged_b, soft_b), caged_b, soft_b,
             interference[b], float(np.max(w_nom[outer])),
             float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None,
             float(-np.max(fb[4][k_nom])) if enclosed else None,
-            list(grid.shape), {}, common(b, grid, refinements, per_level), cs)
+            list(grid.shape), {}, common(b, grid, refinements, per_level), cs, *tol)
         timing["topology"] += time.perf_counter() - t0
 
     # the scenes still being refined ("live"), as rows of the arrays below

@@ -34,13 +34,15 @@ def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
         d = np.full(len(idx), np.inf)
     esc = ds["escape_clearance"].values.ravel()
     depth = ds["deformation_depth"].values.ravel()
+    tol_t, tol_r = ds["pose_tolerance_translation"].values.ravel(), ds["pose_tolerance_rotation"].values.ravel()
 
     def row(i, role, rank):
         r = {"role": role, "rank": rank}
         for a, name in enumerate(dims):
             r[name] = float(ds[name].values[idx[i, a]])
         r.update({"verdict": VERDICTS[flat[i]], "region_distance": float(d[i]) if inside[i] else 0.0,
-                  "escape_clearance": float(esc[i]), "deformation_depth": float(depth[i])})
+                  "escape_clearance": float(esc[i]), "deformation_depth": float(depth[i]),
+                  "pose_tolerance_translation": float(tol_t[i]), "pose_tolerance_rotation": float(tol_r[i])})
         return r
 
     best = sorted(np.nonzero(inside)[0], key=lambda i: (-d[i], np.nan_to_num(esc[i], nan=np.inf)))[:k]

@@ -1,6 +1,16 @@
-"""Command line: ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]``,
-``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet]`` and ``cagejax run`` (the same
-options: sweep, candidates, report.md).
+"""Command line (DESIGN §4):
+
+- ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]`` — one configuration;
+- ``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet] [--chunk N] [--distributed]`` — the
+  results store, ``summary.json``, ``candidates.csv`` and ``feasible_region.png``;
+- ``cagejax plot DIR [--point NAME=VALUE ...]`` — the pictures of a finished sweep directory again, and
+  one configuration's C-space picture (default: the most robust candidate);
+- ``cagejax run CONFIG`` (the sweep's options) — the main job: sweep, candidates, report.md.
+
+``--distributed`` calls ``jax.distributed.initialize()`` (coordinator from ``JAX_COORDINATOR_ADDRESS`` or
+the cluster environment; ``CAGEJAX_NUM_PROCESSES`` / ``CAGEJAX_PROCESS_ID`` where it cannot tell): the
+processes share the chunks of one results directory (on a shared file system), each shards its chunks
+over its own devices, and process 0 writes the summary once all are done.
 
 Exit status: 0 whenever an answer was produced (any verdict), 2 for bad input (the message names the
 file, the key, the value and what is allowed), 1 for an internal error.
@@ -14,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -40,6 +51,15 @@ def _fmt_len(v):
     return "—" if v is None else f"{v * 1e3:+.2f} mm"
 
 
+def _fmt_tolerance(res) -> str:
+    if res.pose_tolerance_translation is None:
+        return "—"
+    rot = res.pose_tolerance_rotation
+    turn = "any rotation" if rot >= math.pi else f"{math.degrees(rot):.1f}°"
+    return (f"{res.pose_tolerance_translation * 1e3:.2f} mm, {turn}, ball {res.pose_tolerance_ball * 1e3:.2f} mm "
+            "in (x, y, ρθ)  (certified lower bounds)")
+
+
 def _summary(scene, res) -> str:
     tri = {True: "yes", False: "no", None: "unknown"}
     lines = [
@@ -50,6 +70,7 @@ def _summary(scene, res) -> str:
         f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)",
         f"  deformation depth    : {_fmt_len(res.deformation_depth)}",
         "  capture measure      : " + ("—" if res.capture_measure is None else f"{res.capture_measure:.3e} m²·rad"),
+        "  pose tolerance       : " + _fmt_tolerance(res),
         f"  grid                 : {' x '.join(map(str, res.resolution))} cells"
         f" ({res.stats['refinements']} extra refinements, {res.stats['cells_evaluated']} cells evaluated)",
         f"  time                 : {res.timings['total_s']:.3f} s",
@@ -78,36 +99,44 @@ def _versions() -> dict:
     return {"cagejax": __version__, "jax": jax.__version__, "numpy": numpy.__version__}
 
 
-def _save(fig, path: str) -> None:
-    """Save a figure without ever leaving a half-written file."""
-    import matplotlib.pyplot as plt
-    tmp = os.path.join(os.path.dirname(path), ".tmp-" + os.path.basename(path))
-    fig.savefig(tmp, dpi=100)
-    os.replace(tmp, path)
-    plt.close(fig)
+def _init_distributed() -> None:
+    import jax
+    n, i = os.environ.get("CAGEJAX_NUM_PROCESSES"), os.environ.get("CAGEJAX_PROCESS_ID")
+    jax.distributed.initialize(num_processes=int(n) if n else None, process_id=int(i) if i else None)
 
 
 def _do_sweep(args):
-    """Sweep into the results store (resuming), then summary.json, candidates.csv and the plot."""
+    """Sweep into the results store (resuming), then summary.json, candidates.csv and the plot.
+    Returns None on the non-zero processes of a distributed run (process 0 reports)."""
     import time
 
+    import jax
     import matplotlib
     matplotlib.use("Agg")
 
-    from . import candidates
+    from . import candidates, report
     from .caging import VERDICTS
     from .config import load_sweep
-    from .plot import sweep_map
     from .store import SweepStore
-    from .sweep import chunks, sweep
+    from .sweep import chunks, my_chunks, sweep
+    if args.distributed:
+        _init_distributed()
     scene, spec, data = load_sweep(args.config, args.set)
+    data = dict(data, name=scene.name)
     out = args.out or os.path.join("runs", scene.name)
-    store = SweepStore.open(out, data, spec, args.chunk, args.overwrite, _versions())
+    first = jax.process_index() == 0
+    store = SweepStore.open(out, data, spec, args.chunk, args.overwrite, _versions()) if first else None
+    if jax.process_count() > 1:               # process 0 creates (or checks) the directory first
+        from jax.experimental import multihost_utils
+        multihost_utils.sync_global_devices("cagejax store open")
+        store = store or SweepStore.open(out, data, spec, args.chunk, False, _versions())
     done = store.finished()
+    n_chunks = len(chunks(spec, args.chunk))
+    todo = [i for i in my_chunks(n_chunks) if i not in done]
     bar = None
     if not (args.quiet or not sys.stderr.isatty()):
         from tqdm import tqdm
-        bar = tqdm(total=len(chunks(spec, args.chunk)) - len(done), unit="chunk", desc=scene.name, file=sys.stderr)
+        bar = tqdm(total=len(todo), unit="chunk", desc=scene.name, file=sys.stderr)
     t0 = time.perf_counter()
     cells = [0]
 
@@ -121,13 +150,18 @@ def _do_sweep(args):
     sweep(scene, spec, args.chunk, on_chunk=on_chunk, skip=done)
     if bar is not None:
         bar.close()
+    if jax.process_count() > 1:
+        multihost_utils.sync_global_devices("cagejax sweep done")
+        if not first:
+            return None
     elapsed = time.perf_counter() - t0
     ds = store.dataset()
     codes = ds["verdict"].values.astype(int).ravel()
     summary = {"config": scene.name, "axes": {n: list(v) for n, v in zip(spec.names, spec.values)},
-               "points": spec.size, "chunks": len(chunks(spec, args.chunk)), "resumed_chunks": len(done),
+               "points": spec.size, "chunks": n_chunks, "resumed_chunks": len(done),
                "verdict_counts": {k: int(np.sum(codes == i)) for i, k in enumerate(VERDICTS)},
-               "seconds": elapsed, "versions": _versions()}
+               "seconds": elapsed, "processes": jax.process_count(), "devices": len(jax.local_devices()),
+               "versions": _versions()}
     if len(spec.names) == 1:
         x = np.asarray(spec.values[0])
         g = x[codes == VERDICTS.index("grasp")]
@@ -136,9 +170,7 @@ def _do_sweep(args):
     candidates.write(os.path.join(out, "candidates.csv"), rows)
     summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
     store.write_summary(summary)
-    ax = sweep_map(ds, title=f"{scene.name}: feasible region")
-    ax.figure.tight_layout()
-    _save(ax.figure, os.path.join(out, "feasible_region.png"))
+    report.feasible_region(out, ds, scene.name)
     counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
     print(f"{scene.name}: {spec.size} points ({counts}) in {elapsed:.1f} s -> {out}")
     if summary.get("grasp_interval"):
@@ -157,47 +189,89 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
-def _cmd_run(args) -> int:
-    """The main job: sweep -> candidates -> report.md (physics verification joins with issue 4)."""
-    import matplotlib.pyplot as plt
-
+def _best(scene, spec, summary):
+    """The most robust candidate re-checked on its own grid: ``(point, result)`` or None."""
     from .caging import check
-    from .plot import cspace_slice, draw_scene
     from .sweep import point_scene
-    scene, spec, out, summary, rows = _do_sweep(args)
-    lines = [f"# {scene.name}", "", scene.config.get("description", "") if scene.config else "", "",
-             f"Sweep of {', '.join(spec.names)}: {summary['points']} points, "
-             + ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n) + ".", ""]
-    if summary.get("grasp_interval"):
-        lo, hi = summary["grasp_interval"]
-        lines += [f"Certified grasps for {spec.names[0]} in [{lo:g}, {hi:g}].", ""]
-    lines += ["![feasible region](feasible_region.png)", ""]
-    if rows:
-        keys = list(rows[0])
-        units = {"escape_clearance": " (m)", "deformation_depth": " (m)", "region_distance": " (steps)"}
-        lines += ["| " + " | ".join(k + units.get(k, "") for k in keys) + " |", "|" + "---|" * len(keys)]
-        for r in rows:
-            lines.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values()) + " |")
-        lines.append("")
-    best = summary["candidates"][0] if summary["candidates"] else None
+    if not summary.get("candidates"):
+        return None
+    point = {n: summary["candidates"][0][n] for n in spec.names}
+    return point, check(point_scene(scene, point))
+
+
+def _cmd_run(args) -> int:
+    """The main job: sweep -> candidates -> report.md."""
+    from . import report
+    from .sweep import point_scene
+    swept = _do_sweep(args)
+    if swept is None:
+        return 0
+    scene, spec, out, summary, rows = swept
+    best = _best(scene, spec, summary)
     if best is not None:
-        point = {n: best[n] for n in spec.names}
-        res = check(point_scene(scene, point))
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
-        draw_scene(point_scene(scene, point), ax=axes[0], title=f"most robust grasp: {res.verdict}")
-        cspace_slice(res, ax=axes[1])
-        fig.tight_layout()
-        _save(fig, os.path.join(out, "best_candidate.png"))
-        where = ", ".join(f"{n} = {v:g}" for n, v in point.items())
-        lines += ["## Most robust grasp", "", f"{where}, re-checked on its own grid: verdict **{res.verdict}**, escape clearance "
-                  f"{res.escape_clearance * 1e3:+.2f} mm, deformation depth "
-                  f"{(res.deformation_depth or float('nan')) * 1e3:.2f} mm.", "",
-                  "![most robust grasp](best_candidate.png)", ""]
-    lines += ["Physics verification of the candidates is not part of this run yet.", ""]
-    from .store import atomic_write
-    atomic_write(os.path.join(out, "report.md"), "\n".join(lines))
-    print(f"  report: {os.path.join(out, 'report.md')}")
+        report.configuration(out, point_scene(scene, best[0]), best[1], title=f"most robust grasp: {best[1].verdict}")
+    print(f"  report: {report.write(out, scene, spec, summary, rows, best)}")
     return 0
+
+
+def _parse_point(items, spec, source):
+    from .config import ConfigError
+    point = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in spec.names:
+            raise ConfigError(source, "--point", item, f"must be NAME=VALUE with NAME one of {', '.join(spec.names)}")
+        try:
+            point[name] = float(value)
+        except ValueError:
+            raise ConfigError(source, f"--point {name}", value, "must be a number (m or rad)") from None
+    return point
+
+
+def _cmd_plot(args) -> int:
+    """Pictures of a finished sweep directory: the feasible region and one configuration."""
+    import matplotlib
+    matplotlib.use("Agg")
+
+    from . import report
+    from .caging import check
+    from .store import StoreError, load
+    from .sweep import point_scene
+    scene, spec, store = load(args.dir)
+    ds = store.dataset()
+    files = [report.feasible_region(args.dir, ds, scene.name)]
+    if args.point:
+        point = _parse_point(args.point, spec, args.dir)
+        point = {n: point.get(n, float(ds[n].values[len(ds[n]) // 2])) for n in spec.names}
+        name = "point_" + "_".join(f"{n}{v:g}" for n, v in point.items()) + ".png"
+    else:
+        import json
+        path = os.path.join(args.dir, "summary.json")
+        if not os.path.exists(path):
+            raise StoreError(f"{args.dir}: the sweep is not finished (no summary.json); run cagejax sweep again")
+        with open(path, encoding="utf-8") as f:
+            cands = json.load(f).get("candidates") or []
+        point = {n: cands[0][n] for n in spec.names} if cands else None
+        name = "best_candidate.png"
+    if point is not None:
+        res = check(point_scene(scene, point))
+        where = ", ".join(f"{n}={v:g}" for n, v in point.items())
+        files.append(report.configuration(args.dir, point_scene(scene, point), res, name,
+                                          title=f"{scene.name} at {where}: {res.verdict}"))
+        print(f"{where}: {res.verdict} (escape clearance {_fmt_len(res.escape_clearance)})")
+    for f in files:
+        print(f"  wrote {f}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -218,8 +292,15 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--out", help="results directory (default: runs/<config name>)")
         p.add_argument("--overwrite", action="store_true", help="start afresh, replacing results in --out")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
-        p.add_argument("--chunk", type=int, default=DEFAULT_CHUNK, help=f"sweep points per batch (default {DEFAULT_CHUNK})")
+        p.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK, help=f"sweep points per batch (default {DEFAULT_CHUNK})")
+        p.add_argument("--distributed", action="store_true",
+                       help="several processes share the sweep (jax.distributed; see cagejax.cli)")
         p.set_defaults(func=func)
+    p = sub.add_parser("plot", help="pictures of a finished sweep directory")
+    p.add_argument("dir", help="results directory of cagejax sweep / run")
+    p.add_argument("--point", action="append", default=[], metavar="NAME=VALUE",
+                   help="draw this sweep point's C-space (default: the most robust candidate)")
+    p.set_defaults(func=_cmd_plot)
     args = parser.parse_args(argv)
 
     from .config import ConfigError

@@ -38,8 +38,15 @@ def draw_parts(ax, parts, pose=(0.0, 0.0, 0.0), color=RIGID, alpha=1.0, zorder=1
             ax.add_patch(Circle(centre, row[2], fc=color, ec="none", alpha=alpha, zorder=zorder))
 
 
-def draw_scene(scene, ax=None, title: str | None = None):
-    """The hand (soft parts under rigid parts) with the object at ``q_obj``, in metres."""
+def _placed_outline(shape, x, y, theta):
+    c, s = np.cos(theta), np.sin(theta)
+    return shape.outline() @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def draw_scene(scene, ax=None, title: str | None = None, path=None, ghosts: int = 4):
+    """The hand (soft parts under rigid parts) with the object at ``q_obj``, in metres. ``path``: world
+    object configurations ``[L, 3]`` (or ``[L, 2]``, θ = the object's), e.g. from
+    :meth:`cagejax.caging.CSpace.escape_path`: drawn as the object's track with ``ghosts`` outlines."""
     from matplotlib.patches import Polygon
 
     ax = _axes(ax)
@@ -49,10 +56,16 @@ def draw_scene(scene, ax=None, title: str | None = None):
     c, s = np.cos(hp[2]), np.sin(hp[2])
     x, y = hp[:2] + np.array([[c, -s], [s, c]]) @ np.asarray(scene.pose[:2])
     th = hp[2] + scene.pose[2]
-    out = scene.shape.outline()
-    ct, st = np.cos(th), np.sin(th)
-    ax.add_patch(Polygon(out @ np.array([[ct, st], [-st, ct]]) + [x, y], closed=True, fc=OBJECT, ec="black",
+    ax.add_patch(Polygon(_placed_outline(scene.shape, x, y, th), closed=True, fc=OBJECT, ec="black",
                          lw=0.5, alpha=0.6, zorder=3))
+    if path is not None and len(path):
+        path = np.asarray(path, float)
+        thetas = path[:, 2] if path.shape[1] > 2 else np.full(len(path), th)
+        for i in np.linspace(0, len(path) - 1, max(ghosts, 2)).round().astype(int)[1:]:
+            ax.add_patch(Polygon(_placed_outline(scene.shape, path[i, 0], path[i, 1], thetas[i]), closed=True,
+                                 fc="none", ec=ESCAPE, lw=0.8, ls="--", zorder=4))
+        ax.plot(path[:, 0], path[:, 1], "-", color=ESCAPE, lw=1.5, zorder=5, label="escape path")
+        ax.legend(loc="lower right", fontsize=7, framealpha=0.9)
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")
@@ -61,9 +74,11 @@ def draw_scene(scene, ax=None, title: str | None = None):
     return ax
 
 
-def cspace_slice(result, theta_index: int | None = None, ax=None, title: str | None = None):
+def cspace_slice(result, theta_index: int | None = None, ax=None, title: str | None = None,
+                 escape_path: bool = True):
     """One θ slice of the C-space of a finished check: certainly blocked (grey), the rigid cage
-    component of ``q_obj`` (green), the part of it free of the soft parts too (orange) and ``q_obj``."""
+    component of ``q_obj`` (green), the part of it free of the soft parts too (orange), ``q_obj`` and
+    (``escape_path``) the escape witness of :meth:`~cagejax.caging.CSpace.escape_path`, projected."""
     from matplotlib.colors import ListedColormap
 
     cs = result.cspace
@@ -87,17 +102,94 @@ def cspace_slice(result, theta_index: int | None = None, ax=None, title: str | N
     ext = [g.lower[0], g.upper[0], g.lower[1], g.upper[1]]
     ax.imshow(cls.T, origin="lower", extent=ext, cmap=cmap, vmin=0, vmax=3, interpolation="nearest")
     ax.plot(cs.q_obj[0], cs.q_obj[1], "k+", ms=10, mew=2)
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-    ax.legend(handles=[Patch(fc="#BBBBBB", label="blocked by rigid parts"),
-                       Patch(fc=ICS, label="cage component of q_obj"),
-                       Patch(fc=SOFT, label="… free of soft parts too"),
-                       Patch(fc="white", ec="0.7", label="free or boundary")],
-              loc="upper right", fontsize=7, framealpha=0.9)
+    handles = [Patch(fc="#BBBBBB", label="blocked by rigid parts"), Patch(fc=ICS, label="cage component of q_obj"),
+               Patch(fc=SOFT, label="… free of soft parts too"), Patch(fc="white", ec="0.7", label="free or boundary")]
+    if escape_path:
+        path, value = cs.escape_path()
+        if path is not None:
+            ax.plot(path[:, 0], path[:, 1], "-", color=ESCAPE, lw=1.5)
+            handles.append(Line2D([], [], color=ESCAPE, label=f"escape path (all θ), clearance {value * 1e3:+.2f} mm"))
+    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
     ax.set_xlabel("object x (m)")
     ax.set_ylabel("object y (m)")
     t = title or (f"C-space, θ = {np.degrees(theta):.1f}°" if theta is not None else "C-space (θ dropped: symmetric)")
     ax.set_title(t)
     return ax
+
+
+def _block_any(a, factors):
+    """Downsample a boolean array by blocks (any cell of a block), generic over the axes."""
+    pads = [(0, -n % f) for n, f in zip(a.shape, factors)]
+    a = np.pad(a, pads)
+    shape = [x for n, f in zip(a.shape, factors) for x in (n // f, f)]
+    return a.reshape(shape).any(axis=tuple(range(1, 2 * a.ndim, 2)))
+
+
+def cspace_voxels(result, ax=None, title: str | None = None, max_cells: int = 28, escape_path: bool = True):
+    """3D view of the (x, y, θ) C-space of a finished check: the rigid cage component of ``q_obj``
+    (green), the part of it certainly free of the soft parts (orange), ``q_obj`` and the escape path.
+    Voxels are blocks of the finest grid (at most ``max_cells`` per axis), cropped to the component."""
+    import matplotlib.pyplot as plt
+
+    cs = result.cspace
+    if cs is None:
+        raise ValueError("the result keeps no C-space fields: run check(scene, keep_fields=True)")
+    g = cs.grid
+    if g.ndim != 3:
+        raise ValueError("the object is rotationally symmetric: its C-space has no θ axis (use cspace_slice)")
+    if ax is None:
+        ax = plt.figure(figsize=(6, 5)).add_subplot(projection="3d")
+    comp = cs.component_over
+    if not comp.any():
+        comp = g.cells_containing(cs.q_obj)
+    lo = [int(np.nonzero(comp.any(axis=tuple(b for b in range(3) if b != a)))[0][[0, -1]][0]) for a in range(3)]
+    hi = [int(np.nonzero(comp.any(axis=tuple(b for b in range(3) if b != a)))[0][-1]) + 1 for a in range(3)]
+    lo[2], hi[2] = 0, g.shape[2]                           # always the whole θ period
+    box = tuple(slice(a, b) for a, b in zip(lo, hi))
+    factors = [max(1, -(-(b - a) // max_cells)) for a, b in zip(lo, hi)]
+    soft_free = cs.component_over & (cs.fields[3] > 0)
+    vc, vs = _block_any(comp[box], factors), _block_any(soft_free[box], factors)
+    edges = [g.lower[a] + (lo[a] + np.arange(vc.shape[a] + 1) * factors[a]) * g.cell_size[a] for a in range(3)]
+    edges = [np.minimum(e, g.lower[a] + hi[a] * g.cell_size[a]) for a, e in enumerate(edges)]
+    X, Y, Z = np.meshgrid(*edges, indexing="ij")
+    colours = np.empty(vc.shape, object)
+    colours[vc] = ICS + "55"
+    colours[vs] = SOFT + "AA"
+    ax.voxels(X, Y, np.degrees(Z), vc, facecolors=colours, edgecolor="none")
+    q = np.asarray(cs.q_obj, float)
+    ax.scatter([q[0]], [q[1]], [np.degrees(q[2])], color="k", marker="+", s=60)
+    if escape_path:
+        path, value = cs.escape_path()
+        if path is not None:
+            ax.plot(path[:, 0], path[:, 1], np.degrees(path[:, 2]), "-", color=ESCAPE, lw=1.5,
+                    label=f"escape path, clearance {value * 1e3:+.2f} mm")
+            ax.legend(loc="upper left", fontsize=7)
+    ax.set_xlabel("object x (m)")
+    ax.set_ylabel("object y (m)")
+    ax.set_zlabel("object θ (°)")
+    ax.set_title(title or "C-space: cage component of q_obj")
+    return ax
+
+
+def check_figure(scene, result, title: str | None = None):
+    """One figure of a single configuration: the workspace with the escape path, a θ slice of the
+    C-space and (objects with a θ axis) the 3D voxel view."""
+    import matplotlib.pyplot as plt
+
+    cs = result.cspace
+    three = cs is not None and cs.grid.ndim == 3
+    n = 1 if cs is None else 3 if three else 2      # no fields: q_obj interferes, nothing to fill
+    fig = plt.figure(figsize=(5 * n, 4.6))
+    draw_scene(scene, ax=fig.add_subplot(1, n, 1), path=cs.escape_path()[0] if cs is not None else None,
+               title=title or f"{scene.name}: {result.verdict}")
+    if cs is not None:
+        cspace_slice(result, ax=fig.add_subplot(1, n, 2))
+    if three:
+        cspace_voxels(result, ax=fig.add_subplot(1, n, 3, projection="3d"))
+    fig.tight_layout()
+    return fig
 
 
 # verdict colours (Okabe–Ito), in the order of cagejax.caging.VERDICTS

@@ -126,3 +126,17 @@ class SweepStore:
 
     def write_summary(self, summary: dict) -> None:
         atomic_write(os.path.join(self.path, "summary.json"), json.dumps(summary, indent=2))
+
+
+def load(path: str):
+    """Reopen a results directory: ``(scene, spec, store)`` from its resolved ``config.yaml`` and
+    ``store.json``; a directory that is not one is a :class:`StoreError`."""
+    from .config import load_sweep
+    meta_path = os.path.join(path, "store.json")
+    if not os.path.isfile(meta_path) or not os.path.isfile(os.path.join(path, "config.yaml")):
+        raise StoreError(f"{path}: not a cagejax results directory (no store.json / config.yaml); "
+                         "give the --out directory of cagejax sweep or run")
+    with open(meta_path, encoding="utf-8") as f:
+        meta = json.load(f)
+    scene, spec, _ = load_sweep(os.path.join(path, "config.yaml"))
+    return scene, spec, SweepStore(path, spec, int(meta["chunk_size"]))

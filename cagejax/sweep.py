@@ -24,9 +24,9 @@ POSE_AXES = {"pose_x": 0, "pose_y": 1, "pose_theta": 2}
 DEFAULT_CHUNK = 8
 # per point: verdict code (index in VERDICTS), three-valued conditions (1 true, 0 false, -1 unknown),
 # measures (NaN where undefined) and the work done
-FIELDS = ("verdict", "grasp", "caged", "soft_deformation", "interference",
-          "escape_clearance", "capture_measure", "deformation_depth", "cells_evaluated")
-FLOAT_FIELDS = ("escape_clearance", "capture_measure", "deformation_depth")
+FLOAT_FIELDS = ("escape_clearance", "capture_measure", "deformation_depth",
+                "pose_tolerance_translation", "pose_tolerance_rotation", "pose_tolerance_ball")
+FIELDS = ("verdict", "grasp", "caged", "soft_deformation", "interference") + FLOAT_FIELDS + ("cells_evaluated",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,9 +102,7 @@ def encode(result) -> dict:
         "verdict": VERDICTS.index(result.verdict),
         "grasp": tri[result.grasp], "caged": tri[result.caged],
         "soft_deformation": tri[result.soft_deformation], "interference": tri[result.interference],
-        "escape_clearance": nan if result.escape_clearance is None else result.escape_clearance,
-        "capture_measure": nan if result.capture_measure is None else result.capture_measure,
-        "deformation_depth": nan if result.deformation_depth is None else result.deformation_depth,
+        **{f: nan if getattr(result, f) is None else getattr(result, f) for f in FLOAT_FIELDS},
         "cells_evaluated": result.stats["cells_evaluated"],
     }
 
@@ -128,16 +126,31 @@ def envelope(scenes: list[Scene]) -> np.ndarray:
     return np.stack([boxes[:, 0].min(0), boxes[:, 1].max(0)])
 
 
+def my_chunks(n_chunks: int, process: tuple[int, int] | None = None) -> list[int]:
+    """The chunks this process computes: all of them, or under ``jax.distributed`` (``process =
+    (index, count)``, default from JAX) every ``count``-th one starting at ``index``."""
+    if process is None:
+        import jax
+        process = (jax.process_index(), jax.process_count())
+    index, count = process
+    return list(range(index, n_chunks, count))
+
+
 def sweep(scene: Scene, spec: SweepSpec, chunk_size: int = DEFAULT_CHUNK,
-          on_chunk: Callable[[int, list[dict]], None] | None = None, skip=frozenset()) -> dict:
+          on_chunk: Callable[[int, list[dict]], None] | None = None, skip=frozenset(),
+          process: tuple[int, int] | None = None) -> dict:
     """Check every point of ``spec`` around ``scene``; returns ``{field: array of spec.shape}``.
 
     ``on_chunk(i, rows)`` is called after each chunk (the store writes it there); chunks in ``skip``
-    are not computed (resume) and keep NaN / -1 here."""
+    are not computed (resume) and keep NaN / -1 here, as do the chunks of other processes in a
+    multi-process run (:func:`my_chunks`). Within a process, each chunk's configurations are sharded
+    over the local devices (:func:`cagejax.cspace.clearance.evaluate`)."""
     scenes = [point_scene(scene, p) for p in spec.points()]
     box = envelope(scenes)
     out = {f: np.full(spec.size, np.nan if f in FLOAT_FIELDS else -1, np.float64) for f in FIELDS}
-    for i, rng in enumerate(chunks(spec, chunk_size)):
+    ranges = chunks(spec, chunk_size)
+    for i in my_chunks(len(ranges), process):
+        rng = ranges[i]
         if i in skip:
             continue
         rows = run_chunk([scenes[j] for j in rng], chunk_size, box)

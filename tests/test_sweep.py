@@ -121,6 +121,53 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
         assert np.array_equal(a[f], b[f], equal_nan=True), f
 
 
+def test_sharded_sweep_gives_the_arrays_of_one_device(tmp_path):
+    """The same `cagejax sweep` on one CPU device and on two (XLA host devices): the kernel's
+    configuration axis is sharded over both, and every stored array is identical."""
+    path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 7}}, grid=(32, 32, 16))
+    base = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    base["CAGEJAX_CACHE_DIR"] = str(tmp_path / "cache")
+    _, spec, _ = load_sweep(path)
+    arrays = {}
+    for n in (1, 2):
+        env = dict(base, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
+        out = tmp_path / f"dev{n}"
+        subprocess.run([sys.executable, "-m", "cagejax.cli", "sweep", path, "--quiet", "--out", str(out)],
+                       env=env, check=True, capture_output=True)
+        assert json.loads((out / "summary.json").read_text())["devices"] == n
+        arrays[n] = SweepStore(str(out), spec, 8).arrays()
+    assert set(arrays[1]) == set(arrays[2])
+    for f in arrays[1]:
+        assert np.array_equal(arrays[1][f], arrays[2][f], equal_nan=True), f
+    assert np.any(arrays[1]["verdict"] == VERDICTS.index("grasp"))
+
+
+def test_two_processes_share_a_sweep(tmp_path):
+    """`cagejax sweep --distributed` in two processes (jax.distributed on this machine) fills one
+    results directory, each computing every other chunk; the arrays equal a one-process run."""
+    import socket
+    path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 7}}, grid=(32, 32, 16))
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["CAGEJAX_CACHE_DIR"] = str(tmp_path / "cache")
+    cmd = [sys.executable, "-m", "cagejax.cli", "sweep", path, "--quiet", "--chunk", "2"]
+    subprocess.run(cmd + ["--out", str(tmp_path / "one")], env=env, check=True, capture_output=True)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    procs = [subprocess.Popen(cmd + ["--out", str(tmp_path / "two"), "--distributed"], stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT,
+                              env=dict(env, JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{port}", CAGEJAX_NUM_PROCESSES="2",
+                                       CAGEJAX_PROCESS_ID=str(i))) for i in (0, 1)]
+    outputs = [p.communicate(timeout=300)[0].decode() for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outputs
+    summary = json.loads((tmp_path / "two" / "summary.json").read_text())
+    assert summary["processes"] == 2 and "points" in outputs[0] and "points" not in outputs[1]
+    _, spec, _ = load_sweep(path)
+    a, b = SweepStore(str(tmp_path / "one"), spec, 2).arrays(), SweepStore(str(tmp_path / "two"), spec, 2).arrays()
+    for f in a:
+        assert np.array_equal(a[f], b[f], equal_nan=True), f
+
+
 def test_candidates_are_deep_in_the_region_and_controls_just_outside(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
     path = config(tmp_path, {"width": {"start": 0.036, "stop": 0.062, "num": 27}})
@@ -161,3 +208,11 @@ def test_run_writes_the_report(tmp_path, monkeypatch, capsys):
         if f.endswith(".png"):
             assert f"({f})" in report
     assert "| candidate | 1 |" in report and "verdict **grasp**" in report
+    # the pictures again from the directory, and one chosen point's C-space picture
+    capsys.readouterr()
+    assert cli.main(["plot", str(out), "--point", "width=0.05"]) == 0
+    assert (out / "point_width0.05.png").exists() and "width=0.05: " in capsys.readouterr().out
+    assert cli.main(["plot", str(out), "--point", "widht=0.05"]) == 2
+    assert "--point" in capsys.readouterr().err
+    assert cli.main(["plot", str(tmp_path)]) == 2
+    assert "not a cagejax results directory" in capsys.readouterr().err

@@ -13,6 +13,7 @@ import pytest
 from scipy import ndimage
 
 from cagejax.cspace.topology import bottleneck_fill, seeded
+from cagejax.cspace.topology import widest_path as witness_path
 
 SHAPE_2D = (24, 24)
 SHAPE_3D = (10, 10, 8)
@@ -260,3 +261,47 @@ def test_spiral_corridor_converges():
     assert conv2
     np.testing.assert_array_equal(w2, ref.astype(np.float32))
     assert np.count_nonzero(w2 == 0.25) > 100
+
+
+# --- the witness path of a fill --------------------------------------------------------------------
+
+def _outer(shape, periodic):
+    ring = np.zeros(shape, bool)
+    for ax, per in enumerate(periodic):
+        if not per:
+            ring[(slice(None),) * ax + (0,)] = ring[(slice(None),) * ax + (-1,)] = True
+    return ring
+
+
+@pytest.mark.parametrize("shape, periodic", [(SHAPE_2D, (False, False)), (SHAPE_3D, (False, False, True))])
+@pytest.mark.parametrize("seed", range(3))
+def test_witness_path_attains_the_bottleneck(shape, periodic, seed):
+    """The path starts at a seed, ends on the goal, steps between face neighbours (wrapping on
+    periodic axes) and its smallest ``c`` is the fill's best value on the goal (= Dijkstra's)."""
+    rng = np.random.default_rng(60 + seed)
+    c = rng.normal(size=shape).astype(np.float32)
+    c[rng.random(shape) < 0.15] = -np.inf
+    seeds = random_seeds(rng, np.isfinite(c), 1)
+    w, _, _ = fill(c, seeded(jnp.asarray(c), jnp.asarray(seeds)), periodic)
+    goal = _outer(shape, periodic)
+    cells, value = witness_path(c, w, seeds, goal, periodic)
+    ref = widest_path(c.astype(np.float64), seeds, periodic)
+    assert value == np.max(ref[goal])
+    assert seeds[tuple(cells[0])] and goal[tuple(cells[-1])]
+    assert min(c[tuple(i)] for i in cells) == value
+    for a, b in zip(cells[:-1], cells[1:]):
+        d = np.abs(a - b)
+        for ax, per in enumerate(periodic):
+            if per:
+                d[ax] = min(d[ax], shape[ax] - d[ax])
+        assert d.sum() == 1
+
+
+def test_witness_path_is_none_when_the_goal_is_unreachable():
+    c = np.ones((8, 8), np.float32)
+    c[2, 1:7] = c[5, 1:7] = c[2:6, 1] = c[2:6, 6] = -np.inf      # a closed wall around the middle
+    seeds = np.zeros(c.shape, bool)
+    seeds[3, 3] = True
+    w, _, _ = fill(c, seeded(jnp.asarray(c), jnp.asarray(seeds)), (False, False))
+    cells, value = witness_path(c, w, seeds, _outer(c.shape, (False, False)), (False, False))
+    assert cells is None and value == -np.inf

@@ -29,6 +29,7 @@ measures. Each evaluation costs ``M`` point-SDF evaluations of the hand (``M`` =
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -165,9 +166,25 @@ def sdf_evaluations_per_config(geom: Geometry) -> int:
     return int(geom.samples.shape[0]) * n_parts + 4 * n_parts
 
 
+@functools.cache
+def _sharding(chunk: int):
+    """How a chunk's configurations are laid out: split along a 1-D mesh of the local devices (the
+    most that divide ``chunk``), or None on one device. Each configuration is computed on its own, so
+    the results do not depend on the layout."""
+    devices = jax.local_devices()
+    n = max(k for k in range(1, len(devices) + 1) if chunk % k == 0)
+    if n == 1:
+        return None
+    mesh = jax.sharding.Mesh(np.array(devices[:n]), ("configs",))
+    P = jax.sharding.PartitionSpec
+    return (jax.sharding.NamedSharding(mesh, P("configs", None)), jax.sharding.NamedSharding(mesh, P("configs")))
+
+
 def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at ``configs[N, d]`` against hands ``which[N]`` (default: hand
-    0), in fixed chunks (the last one padded)."""
+    0), in fixed chunks (the last one padded). With several local devices (GPUs, or CPU host devices
+    via ``XLA_FLAGS=--xla_force_host_platform_device_count=N``) each chunk's configuration axis is
+    sharded over them (:func:`_sharding`)."""
     n = len(configs)
     which = np.zeros(n, np.int32) if which is None else np.asarray(which, np.int32)
     chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
@@ -178,8 +195,11 @@ def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = Non
         if pad:
             part = np.concatenate([part, np.repeat(part[-1:], pad, 0)], 0)
             hand = np.concatenate([hand, np.repeat(hand[-1:], pad, 0)], 0)
-        pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose,
-                                     jnp.asarray(part, jnp.float32), jnp.asarray(hand)))
+        part, hand = np.asarray(part, np.float32), np.asarray(hand, np.int32)
+        layout = _sharding(chunk)
+        part, hand = (jax.device_put(part, layout[0]), jax.device_put(hand, layout[1])) if layout \
+            else (jnp.asarray(part), jnp.asarray(hand))
+        pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose, part, hand))
     out = np.concatenate([np.asarray(r) for r in pending], 1)[:, :n] if pending else np.empty((N_RAW, 0), np.float32)
     return out
 

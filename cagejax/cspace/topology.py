@@ -7,7 +7,7 @@ from a seed of the smallest ``c`` along the path (a widest-path / minimax proble
 the seeded array and the true fill (a *warm start*, e.g. ``0`` on cells known to be reachable through
 positive cells) converges to the same fill, in fewer passes.
 With the certified lower/upper clearances this yields the under-/over-approximated components; with
-the nominal clearance, the escape clearance.
+the nominal clearance, the escape clearance; :func:`widest_path` extracts a path that attains it.
 
 It iterates directional sweeps (forward and backward along every axis, periodic axes wrapping) until
 nothing changes — never a fixed number of passes, which would under-merge long corridors. Each sweep
@@ -24,6 +24,7 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 
@@ -99,3 +100,53 @@ def bottleneck_fill(c, start, stop, stop_above, periodic: tuple[bool, ...]):
 
     w, changed, passes = lax.while_loop(cond, body, (w0, jnp.bool_(True), jnp.int32(0)))
     return w, passes, ~changed
+
+
+def _neighbours(mask, periodic):
+    """Cells face-adjacent to ``mask`` (numpy; periodic axes wrap)."""
+    out = np.zeros_like(mask)
+    for axis, per in enumerate(periodic):
+        for step in (1, -1):
+            shifted = np.roll(mask, step, axis)
+            if not per:
+                edge = [slice(None)] * mask.ndim
+                edge[axis] = 0 if step == 1 else -1
+                shifted[tuple(edge)] = False
+            out |= shifted
+    return out
+
+
+def widest_path(c, fill, seed, goal, periodic: tuple[bool, ...]):
+    """A witness of a bottleneck fill (numpy, generic over the axes). ``value`` = the largest ``fill``
+    on the ``goal`` cells; the path is a shortest face-connected cell path from a ``seed`` cell to a
+    goal cell through cells with ``c >= value`` — so its smallest ``c`` is ``value``. Returns
+    ``(cells[L, ndim], value)``, or ``(None, -inf)`` if no goal cell is reached."""
+    value = float(np.max(np.where(goal, fill, -np.inf)))
+    if not np.isfinite(value):
+        return None, -np.inf
+    ok = (c >= value) & (fill >= value)
+    start = seed & ok
+    if not start.any():                     # a warm-started seed whose own cell is below the value
+        start = seed
+        ok = ok | seed
+    target = goal & ok
+    dist = np.full(fill.shape, -1, np.int64)
+    dist[start] = 0
+    front, k = start, 0
+    while not (front & target).any():
+        k += 1
+        front = _neighbours(front, periodic) & ok & (dist < 0)
+        if not front.any():
+            return None, -np.inf
+        dist[front] = k
+    end = tuple(np.argwhere(front & target)[0])
+    path = [np.array(end)]
+    cur = np.zeros(fill.shape, bool)
+    cur[end] = True
+    for k in range(dist[end] - 1, -1, -1):   # walk back along decreasing distance
+        nxt = _neighbours(cur, periodic) & (dist == k)
+        i = np.argwhere(nxt)[0]
+        cur = np.zeros(fill.shape, bool)
+        cur[tuple(i)] = True
+        path.append(i)
+    return np.array(path[::-1]), value

@@ -33,6 +33,7 @@ class Hand:
     name: ClassVar[str]
     PARAMS: ClassVar[Mapping[str, Param]]
     STATIC: ClassVar[tuple[str, ...]] = ()
+    SOFT_THICKNESS: ClassVar[str | None] = None   # the soft parts' thickness parameter, if any
 
     @classmethod
     def from_params(cls, params: Mapping | None, prefix: str = "") -> "Hand":
