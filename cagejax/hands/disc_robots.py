@@ -26,6 +26,7 @@ class DiscRobots(Hand):
     phase: jnp.ndarray
 
     name = "disc_robots"
+    SOFT_THICKNESS = "soft_thickness"     # the parameter cagejax.minimum_soft_thickness searches
     STATIC = ("count",)
     PARAMS = {
         "count": Param("count", 3, "number of robots", minimum=2),
@@ -50,3 +51,22 @@ class DiscRobots(Hand):
         r = jnp.broadcast_to(self.robot_radius + self.soft_thickness, (self.count, 1))
         return Parts.make(discs=jnp.concatenate([c, r], 1),
                           disc_active=jnp.broadcast_to(self.soft_thickness > 0, (self.count,)))
+
+    def mujoco_layout(self, open_factor: float) -> dict:
+        """The MJCF layout (DESIGN §2) from the same parameters as the SDF parts (m, hand frame): each
+        robot is a body (3.6 kg, an iRobot Create) on slide joints x and y driven by position actuators,
+        its frame at its centre; parts are a rigid ``robot_radius`` disc and the REAL foam ring as a
+        soft disc of radius ``robot_radius + soft_thickness`` around it (the soft geom is the ring's
+        outer extent; the rigid disc inside stops deeper penetration). Discs are ``(cx, cy, r, soft)``.
+        ``open``: each robot starts ``open_factor`` times further from the formation centre. The robots
+        and the object stand on a floor with friction (``floor: True``).
+        """
+        v = self.value
+        r, t = v("robot_radius"), v("soft_thickness")
+        centres = [tuple(float(c) for c in row) for row in self._centres().tolist()]
+        anchors = []
+        for i, c in enumerate(centres):
+            parts = [(0.0, 0.0, r, False)] + ([(0.0, 0.0, r + t, True)] if t > 0 else [])
+            anchors.append({"name": f"robot{i}", "pos": c, "mass": 3.6, "parts": parts,
+                            "open": ((open_factor - 1.0) * c[0], (open_factor - 1.0) * c[1])})
+        return {"anchors": anchors, "fingers": [], "soft_thickness": t, "floor": True}

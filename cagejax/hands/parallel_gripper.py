@@ -32,6 +32,7 @@ class ParallelGripper(Hand):
     palm_pad_thickness: jnp.ndarray
 
     name = "parallel_gripper"
+    SOFT_THICKNESS = "pad_thickness"      # the parameter cagejax.minimum_soft_thickness searches
     PARAMS = {
         "width": Param("length", doc="distance between the fingers' inner faces (m)"),
         "finger_length": Param("length", 0.06, "finger length from the palm's top face (m)"),
@@ -81,3 +82,46 @@ class ParallelGripper(Hand):
         ]
         active = jnp.stack([p > 0, p > 0, pp > 0])
         return Parts.make(boxes=jnp.stack([jnp.stack(r) for r in rows]), box_active=active)
+
+    def mujoco_layout(self, open_factor: float) -> dict:
+        """The MJCF layout (DESIGN §2) from the same parameters as the SDF parts, in the hand frame (m):
+
+        - ``base``: the palm (and the palm pad), on slide joints x and y driven by position actuators
+          (the protocol moves the whole hand through it), 0.2 kg;
+        - ``finger_r`` / ``finger_l``: each a body with its frame on the finger's inner face at
+          ``x = ±width/2`` on a slide-x joint relative to the base (position actuator; 0.2 kg with its carriage),
+          carrying the finger bar, the tip and the REAL pad: ``pad_thickness`` thick on the inner face
+          from the palm (y = 0) to the tip (y = finger_length − tip_thickness). (The SDF's pads run
+          back through the bar; the union with the rigid parts is the same.)
+
+        ``open`` gives each joint's open offset: the fingers start ``(open_factor − 1)·width/2`` wider
+        on each side; 0 is the candidate's closed position. Parts are ``(cx, cy, hx, hy, soft)`` boxes
+        in the body frame.
+        """
+        v = self.value
+        w2, ft, L = v("width") / 2, v("finger_thickness"), v("finger_length")
+        pt, tl, tt = v("palm_thickness"), v("tip_length"), v("tip_thickness")
+        p, pp = v("pad_thickness"), v("palm_pad_thickness")
+        palm = [(0.0, -pt / 2, w2 + ft, pt / 2, False)]
+        if pp > 0:
+            palm.append((0.0, pp / 2, w2 - p, pp / 2, True))
+
+        def finger(s):                    # s = +1 right, −1 left; body frame on the inner face
+            parts = [(s * ft / 2, L / 2, ft / 2, L / 2, False)]
+            if tl > 0:
+                parts.append((-s * tl / 2, L - tt / 2, tl / 2, tt / 2, False))
+            if p > 0:
+                h = (L - tt) / 2
+                parts.append((-s * p / 2, h, p / 2, h, True))
+            return parts
+
+        d = (open_factor - 1.0) * w2
+        return {
+            "anchors": [{"name": "base", "pos": (0.0, 0.0), "open": (0.0, 0.0), "mass": 0.2, "parts": palm}],
+            "fingers": [{"name": "finger_r", "parent": "base", "pos": (w2, 0.0), "open": d, "mass": 0.2,
+                         "parts": finger(+1)},
+                        {"name": "finger_l", "parent": "base", "pos": (-w2, 0.0), "open": -d, "mass": 0.2,
+                         "parts": finger(-1)}],
+            "soft_thickness": p if p > 0 else pp,
+            "floor": False,
+        }

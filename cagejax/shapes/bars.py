@@ -8,6 +8,7 @@ samples, symmetry and drawings)."""
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from ..geometry import sdf as _sdf
 from ..spec import Param, ParamError, coerce_params
@@ -77,6 +78,12 @@ def _make(kind: str):
             for k in range(1, b.shape[0]):
                 val = jnp.minimum(val, _sdf.box_xy(x - b[k, 0], y - b[k, 1], b[k, 2], b[k, 3]))
             return val
+
+        def mujoco_primitives(self):
+            """MuJoCo decomposition (DESIGN §2): the bars themselves, ``{'type': 'box', 'center': (x, y),
+            'half': (hx, hy)}`` in m; exact (deviation 0)."""
+            return [{"type": "box", "center": (float(r[0]), float(r[1])), "half": (float(r[2]), float(r[3]))}
+                    for r in np.asarray(self.bars, np.float64)]
 
     Bar.__name__ = Bar.__qualname__ = f"{kind.capitalize() if kind == 'cross' else kind}Shape"
     Bar.__doc__ = f"``{kind}{{size, thickness}}``: see the module docstring."

@@ -83,6 +83,53 @@ class PolygonShape(Shape):
     def outline(self) -> np.ndarray:
         return np.asarray(self.vertices, np.float64)
 
+    def mujoco_primitives(self) -> list[dict]:
+        """MuJoCo decomposition (DESIGN §2): convex pieces ``{'type': 'convex', 'vertices': [[x, y], ...]}``
+        (m, counter-clockwise) whose union is the polygon: the polygon itself if convex, else the
+        triangles of an ear-clipping triangulation. Exact (deviation 0)."""
+        v = np.asarray(self.vertices, np.float64)
+        if _signed_area(v) < 0:
+            v = v[::-1]
+        if _is_convex(v):
+            return [{"type": "convex", "vertices": v.tolist()}]
+        return [{"type": "convex", "vertices": t.tolist()} for t in _ear_clip(v)]
+
+
+def _signed_area(v: np.ndarray) -> float:
+    return 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+
+
+def _cross(o, a, b) -> float:
+    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+
+def _is_convex(v: np.ndarray) -> bool:
+    """Counter-clockwise ``v`` has no reflex vertex."""
+    n = len(v)
+    return all(_cross(v[i - 1], v[i], v[(i + 1) % n]) >= -1e-15 for i in range(n))
+
+
+def _ear_clip(v: np.ndarray) -> list[np.ndarray]:
+    """Triangles ``[3, 2]`` of a counter-clockwise simple polygon (ear clipping, O(n³), n small)."""
+    idx = list(range(len(v)))
+    out = []
+    while len(idx) > 3:
+        for k in range(len(idx)):
+            i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
+            a, b, c = v[i0], v[i1], v[i2]
+            if _cross(a, b, c) <= 1e-15:
+                continue                       # reflex or degenerate: not an ear
+            inside = any(_cross(a, b, v[j]) >= 0 and _cross(b, c, v[j]) >= 0 and _cross(c, a, v[j]) >= 0
+                         for j in idx if j not in (i0, i1, i2))
+            if not inside:
+                out.append(np.stack([a, b, c]))
+                idx.pop(k)
+                break
+        else:                                  # pragma: no cover - simple polygons always have an ear
+            raise ValueError("ear clipping failed: polygon not simple")
+    out.append(v[idx])
+    return out
+
 
 def polygon_symmetry(v: np.ndarray, max_order: int = 24) -> int:
     """Largest ``k`` such that rotating the polygon by ``2π/k`` about the origin maps its vertex cycle

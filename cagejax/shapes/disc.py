@@ -38,3 +38,8 @@ class Disc(Shape):
         r = float(self.radius)
         t = np.linspace(0, 2 * np.pi, 129)[:-1]
         return np.stack([r * np.cos(t), r * np.sin(t)], 1)
+
+    def mujoco_primitives(self):
+        """MuJoCo decomposition: one ``disc`` (a capsule along z in the MJCF; MJX has no cylinder–box
+        collision). Exact in the plane."""
+        return [{"type": "disc", "center": (0.0, 0.0), "radius": float(self.radius)}]

@@ -39,3 +39,13 @@ class Ellipse(Shape):
     def outline(self):
         t = np.linspace(0, 2 * np.pi, 129)[:-1]
         return np.stack([float(self.a) * np.cos(t), float(self.b) * np.sin(t)], 1)
+
+    def mujoco_primitives(self, segments: int = 20):
+        """MuJoCo decomposition: one convex polygon of ``segments`` vertices (MJX has no ellipsoid–box
+        collision; MJX warns above 20 vertices per face). The vertices lie on the ellipse scaled by ``s = 2/(1 + cos(π/segments))``, so the
+        polygon's edges cut inside and its vertices stick out by about the same amount (for a circle,
+        exactly ±r(1 − cos(π/n))/(1 + cos(π/n))); the deviation is measured by ``cagejax.sim``."""
+        s = 2.0 / (1.0 + np.cos(np.pi / segments))
+        t = 2 * np.pi * np.arange(segments) / segments
+        v = np.stack([s * float(self.a) * np.cos(t), s * float(self.b) * np.sin(t)], 1)
+        return [{"type": "convex", "vertices": v.tolist()}]

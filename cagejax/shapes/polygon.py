@@ -74,3 +74,8 @@ class Rectangle(PolygonShape):
 
     def sdf_xy(self, x, y):
         return _sdf.box_xy(x, y, self.vertices[2, 0], self.vertices[2, 1])   # exact; vertices[2] = (w/2, h/2)
+
+    def mujoco_primitives(self):
+        """MuJoCo decomposition: one box (exact)."""
+        w, h = float(self.vertices[2, 0]), float(self.vertices[2, 1])
+        return [{"type": "box", "center": (0.0, 0.0), "half": (w, h)}]

@@ -1,0 +1,12 @@
+"""Physics verification of caging-based grasps (issue 4): MJCF models from the same parameters as the
+SDFs, a drop / push / shake / transport protocol, and batched backends (MJX, classic MuJoCo).
+
+Public API: :class:`VerifySpec`, :func:`parse_verify`, :func:`build_model`, :func:`verify`,
+:func:`confusion`. Plots live in :mod:`cagejax.sim.plots`.
+"""
+
+from .model import build_model, deviation
+from .spec import BACKENDS, TESTS, VerifySpec, parse_verify
+from .verify import agreement, confusion, verify
+
+__all__ = ["VerifySpec", "parse_verify", "build_model", "deviation", "verify", "confusion", "agreement", "TESTS", "BACKENDS"]

@@ -1,0 +1,205 @@
+"""The verification protocol's constants (``verify:`` in a config) and their validation.
+
+Every number of the protocol lives in :class:`VerifySpec` (SI units: m, s, rad, kg/m³, N). The
+defaults are those of issue 4; :func:`parse_verify` turns a config's ``verify:`` mapping into a spec
+and raises :class:`cagejax.spec.ParamError` with key ``verify.<name>`` for an unknown key or a bad
+value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from ..spec import ParamError
+
+TESTS = ("drop", "push", "shake", "transport")
+BACKENDS = ("mjx", "mujoco")
+
+
+@dataclasses.dataclass(frozen=True)
+class VerifySpec:
+    """Protocol constants.
+
+    Tests (``tests``; None = every test that applies to the hand family: drop, push, shake, plus
+    transport for mobile robots):
+
+    - *close*: the hand starts open (fingers / robots ``open_factor`` times as far from the centre)
+      and its position actuators close it to the candidate's parameters in ``close_time`` (s, a
+      minimum-jerk ramp), then it settles for ``settle_time`` (s). No external load acts meanwhile.
+    - *drop*: gravity ``gravity`` (m/s²) along ``directions`` in-plane directions of the hand frame
+      (angle ``2πk/directions``), ``drop_time`` s each. Gravity acts on the object only (the hand's
+      weight is compensated: its actuators hold it).
+    - *push*: a force of ``push_factor`` × the object's weight along the same directions,
+      ``push_time`` s (no gravity besides; for mobile robots the floor friction still acts).
+    - *shake*: the hand base oscillates in the plane, amplitude ``shake_amplitude`` (m), frequency
+      ``shake_frequency`` (Hz), along ``shake_directions`` random directions (seed ``shake_seed``)
+      for ``shake_time`` s, under gravity along ``shake_gravity_angle`` (rad, hand frame; default
+      +y: the gripper holds the object fingers-down; mobile robots get no in-plane gravity).
+    - *transport* (mobile robots): the formation moves ``transport_distance`` m along its +x axis
+      and turns by ``transport_turn`` rad in ``transport_time`` s (minimum-jerk, open loop), then
+      holds ``transport_hold`` s.
+
+    Pass: the object's pose relative to the hand (frame estimated from the actuated bodies) moves
+    less than ``hold_distance`` (m) and ``hold_angle`` (rad) from its pose at the start of the test,
+    and its origin never leaves the bounding box of the hand's parts. NaN, or an object speed above
+    ``unstable_speed`` (m/s), is ``unstable`` (never a pass).
+
+    Model: 2D scenes are planar; parts are prisms ``thickness`` (m) thick along z (the hand's
+    ``2·thickness``, so every contact is on side faces), object density ``density`` (kg/m³).
+    Timestep ``dt`` (s). Rigid geoms: solref ``(rigid_timeconst, 1)``, friction ``rigid_friction``.
+    Soft geoms (pads, foam) are linear springs with a mass-independent stiffness (see
+    :mod:`cagejax.sim.model`): a foam of effective compressive modulus ``pad_modulus`` (Pa) pressed
+    over a contact patch ``pad_area`` (m²) of a pad ``t`` thick (the hand's pad / foam thickness, m)
+    has the stiffness ``k = pad_modulus · pad_area / (softness · t)`` (N/m) per face contact
+    (defaults: 50 kPa · 1.2 cm² / 6 mm = 1000 N/m, 3 N at 3 mm), damping ``pad_damping`` × critical
+    (default 40: MuJoCo's soft friction is viscous, a pyramidal-cone contact slides at ``2F/(μ²c)``
+    under a tangential load ``F``, ``c`` its normal damping; near-critical damping let a 10×-weight
+    push slide the fig4 cross 21 mm along the pads, 40× holds it within 3 mm; foam is lossy anyway),
+    MuJoCo impedance ``pad_impedance`` (constant over the penetration; closer to 1 = less friction
+    creep), friction ``soft_friction``. Friction cone ``cone`` (``elliptic``, or ``pyramidal``) and
+    MuJoCo's ``impratio`` (elliptic: the friction rows are ``impratio`` times harder than the normal
+    row; elliptic with impratio 100 held the push but went unstable under shake at dt = 2 ms).
+    Floor (mobile robots): dry friction ``floor_friction`` × weight on the object's planar joints.
+    Backends: ``mjx`` (batched JAX, chunks of ``chunk_size`` ≤ 256 environments, ``block_steps`` steps
+    per compiled call) or ``mujoco`` (classic ``mujoco.rollout`` on ``threads`` threads).
+    """
+    tests: tuple[str, ...] | None = None
+    directions: int = 8
+    gravity: float = 9.81
+    close_time: float = 0.3
+    settle_time: float = 0.1
+    open_factor: float = 1.2
+    drop_time: float = 1.0
+    push_factor: float = 10.0
+    push_time: float = 1.0
+    shake_amplitude: float = 0.02
+    shake_frequency: float = 3.0
+    shake_directions: int = 3
+    shake_seed: int = 0
+    shake_time: float = 2.0
+    shake_gravity_angle: float = math.pi / 2
+    transport_distance: float = 1.0
+    transport_turn: float = math.pi / 2
+    transport_time: float = 4.0
+    transport_hold: float = 0.5
+    hold_distance: float = 0.010
+    hold_angle: float = math.radians(15.0)
+    unstable_speed: float = 20.0
+    dt: float = 0.002
+    backend: str = "mjx"
+    chunk_size: int = 256
+    block_steps: int = 50
+    threads: int = 2
+    softness: float = 1.0
+    pad_modulus: float = 5.0e4
+    pad_area: float = 1.2e-4
+    pad_damping: float = 40.0
+    pad_impedance: float = 0.99
+    cone: str = "pyramidal"
+    impratio: float = 1.0
+    rigid_timeconst: float = 0.004
+    rigid_friction: float = 0.5
+    soft_friction: float = 1.0
+    floor_friction: float = 0.3
+    thickness: float = 0.01
+    density: float = 1000.0
+    solver_iterations: int = 20
+    solver_ls_iterations: int = 10
+
+    def replace(self, **kw) -> "VerifySpec":
+        return dataclasses.replace(self, **kw)
+
+    def pad_stiffness(self, pad_thickness: float) -> float:
+        """Stiffness (N/m) of one face contact of a pad ``pad_thickness`` (m) thick:
+        ``pad_modulus · pad_area / (softness · pad_thickness)``."""
+        return self.pad_modulus * self.pad_area / (self.softness * max(pad_thickness, 1e-4))
+
+
+_POSITIVE = {"gravity", "close_time", "drop_time", "push_factor", "push_time", "shake_amplitude",
+             "shake_frequency", "shake_time", "transport_time", "hold_distance", "hold_angle", "unstable_speed",
+             "dt", "softness", "impratio", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
+_NONNEG = {"settle_time", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
+           "floor_friction"}
+_INTS = {"directions": 1, "shake_directions": 1, "shake_seed": 0, "chunk_size": 1, "block_steps": 1,
+         "threads": 1, "solver_iterations": 1, "solver_ls_iterations": 1}
+_ANGLES = {"shake_gravity_angle", "transport_turn"}
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def parse_verify(raw: dict | None) -> VerifySpec:
+    """A :class:`VerifySpec` from a config's ``verify:`` mapping (None or {} = the defaults).
+
+    ``hold_tolerance: [metres, degrees]`` is accepted as a shorthand for ``hold_distance`` and
+    ``hold_angle`` (given in degrees there, as in the issue: 10 mm and 15°). Errors are ParamError
+    with key ``verify.<name>``.
+    """
+    if raw is None:
+        return VerifySpec()
+    if not isinstance(raw, dict):
+        raise ParamError("verify", raw, "must be a mapping of protocol constants")
+    fields = {f.name: f for f in dataclasses.fields(VerifySpec)}
+    allowed = ", ".join([*fields, "hold_tolerance"])
+    out: dict[str, Any] = {}
+    for name, value in raw.items():
+        key = f"verify.{name}"
+        if name == "hold_tolerance":
+            if not (isinstance(value, (list, tuple)) and len(value) == 2 and all(_number(v) and v > 0 for v in value)):
+                raise ParamError(key, value, "must be [distance in m, angle in degrees], both > 0")
+            out["hold_distance"], out["hold_angle"] = float(value[0]), math.radians(float(value[1]))
+        elif name not in fields:
+            raise ParamError(key, value, f"unknown key; allowed: {allowed}")
+        elif name == "tests":
+            if value is None:
+                out[name] = None
+                continue
+            items = [value] if isinstance(value, str) else value
+            if not isinstance(items, (list, tuple)) or not items or \
+                    any(not isinstance(t, str) or t not in TESTS for t in items) or len(set(items)) != len(items):
+                raise ParamError(key, value, f"must be a non-empty list of distinct tests from {', '.join(TESTS)}")
+            out[name] = tuple(items)
+        elif name == "backend":
+            if value not in BACKENDS:
+                raise ParamError(key, value, f"must be one of {', '.join(BACKENDS)}")
+            out[name] = value
+        elif name in _INTS:
+            if isinstance(value, bool) or not isinstance(value, int) or value < _INTS[name]:
+                raise ParamError(key, value, f"must be an integer >= {_INTS[name]}")
+            if name == "chunk_size" and value > 256:
+                raise ParamError(key, value, "must be at most 256 (larger vmaps can hang jaxlib's CPU solver)")
+            out[name] = value
+        elif name == "open_factor":
+            if not _number(value) or not value >= 1.0:
+                raise ParamError(key, value, "must be a number >= 1 (1 = start closed)")
+            out[name] = float(value)
+        elif name == "cone":
+            if value not in ("elliptic", "pyramidal"):
+                raise ParamError(key, value, "must be elliptic or pyramidal (MuJoCo friction cone)")
+            out[name] = value
+        elif name == "pad_impedance":
+            if not _number(value) or not 0.0 < value <= 0.9999:
+                raise ParamError(key, value, "must be a number in (0, 0.9999] (MuJoCo impedance)")
+            out[name] = float(value)
+        elif name in _ANGLES:
+            if not _number(value):
+                raise ParamError(key, value, "must be an angle in radians")
+            out[name] = float(value)
+        elif name in _POSITIVE:
+            if not _number(value) or not value > 0:
+                raise ParamError(key, value, "must be a number > 0 (SI units)")
+            out[name] = float(value)
+        elif name in _NONNEG:
+            if not _number(value) or not value >= 0:
+                raise ParamError(key, value, "must be a number >= 0 (SI units)")
+            out[name] = float(value)
+        else:  # pragma: no cover - every field is classified above
+            raise ParamError(key, value, "not configurable")
+    spec = VerifySpec(**out)
+    if spec.rigid_timeconst < 2 * spec.dt:
+        raise ParamError("verify.rigid_timeconst", spec.rigid_timeconst,
+                         f"must be at least 2·dt = {2 * spec.dt:g} s (MuJoCo clamps it otherwise)")
+    return spec

@@ -1,0 +1,193 @@
+"""Physics verification (issue 4): model building, protocol outcomes, MJX vs classic MuJoCo.
+
+MJX compiles slowly on CPU, so only one test runs MJX (on one small scene, short tests); the others use
+the classic backend, which runs the same MJCF and protocol."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cagejax.config import load_scene
+from cagejax.sim import VerifySpec, agreement, build_model, confusion, parse_verify, verify
+from cagejax.sim import protocol
+from cagejax.spec import ParamError
+
+FIG4 = "configs/fig4_cross_parallel_gripper.yaml"
+
+
+def fig4(**params):
+    return load_scene(FIG4, [f"hand.params.{k}={v}" for k, v in params.items()])
+
+
+def test_parse_verify_defaults_and_errors():
+    spec = parse_verify(None)
+    assert spec.backend == "mjx" and spec.directions == 8 and spec.push_factor == 10.0
+    assert spec.hold_distance == 0.010 and math.isclose(spec.hold_angle, math.radians(15))
+    assert spec.shake_amplitude == 0.02 and spec.shake_frequency == 3.0 and spec.shake_directions == 3
+    s = parse_verify({"hold_tolerance": [0.005, 10], "backend": "mujoco", "tests": ["drop"]})
+    assert s.hold_distance == 0.005 and math.isclose(s.hold_angle, math.radians(10)) and s.tests == ("drop",)
+    for raw, key in [({"bogus": 1}, "verify.bogus"), ({"backend": "ode"}, "verify.backend"),
+                     ({"tests": ["drop", "wiggle"]}, "verify.tests"), ({"dt": -1}, "verify.dt"),
+                     ({"chunk_size": 512}, "verify.chunk_size"), ({"directions": 0}, "verify.directions"),
+                     ({"hold_tolerance": [0.01]}, "verify.hold_tolerance"), ({"open_factor": 0.5}, "verify.open_factor")]:
+        with pytest.raises(ParamError) as e:
+            parse_verify(raw)
+        assert e.value.key == key
+
+
+@pytest.mark.parametrize("config,bound", [
+    (FIG4, 1e-6), ("configs/fig5c_H_parallel_gripper.yaml", 1e-6), ("configs/fig5d_L_parallel_gripper.yaml", 1e-6),
+    ("configs/fig2_triangle_disc_robots.yaml", 1e-6), ("configs/fig3b_rectangle_disc_robots.yaml", 1e-6),
+    ("configs/fig3a_ellipse_disc_robots.yaml", 2e-3)])
+def test_model_builds_and_deviation_is_small(config, bound):
+    import mujoco
+    from mujoco import mjx
+    scene = load_scene(config)
+    xml, info = build_model(scene, VerifySpec())
+    m = mujoco.MjModel.from_xml_string(xml)
+    mjx.put_model(m)                            # every pair is one MJX implements
+    assert 0 <= info["deviation"] <= bound * scene.shape.circumradius() / 0.02 or info["deviation"] <= bound
+    assert info["mass"] > 0 and info["soft_geoms"] and set(info["soft_geoms"]) <= set(info["hand_geoms"])
+    # only hand-object contacts: object contype 1 / conaffinity 0, hand contype 0 / conaffinity 1
+    obj = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in info["object_geoms"]]
+    hand = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in info["hand_geoms"]]
+    assert all(m.geom_contype[g] == 1 and m.geom_conaffinity[g] == 0 for g in obj)
+    assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 1 for g in hand)
+
+
+def test_disc_deviation_bounded():
+    from cagejax.shapes import SHAPES
+    from cagejax.sim import deviation
+    disc = SHAPES["disc"].build(radius=0.02)
+    assert deviation(disc) < 1e-6                   # a capsule along z is exact in the plane
+    ell = SHAPES["ellipse"].build(a=0.03, b=0.02)
+    d = deviation(ell)
+    assert 0 < d < 0.03 * (1 - math.cos(math.pi / 20)) * 1.5
+
+
+def test_mjx_and_classic_agree():
+    """≥ 20 candidates from too narrow to too wide (fig4 cross), push in 4 directions, short."""
+    widths = np.linspace(0.036, 0.062, 20)
+    scenes = [fig4(width=round(float(w), 4)) for w in widths]
+    spec = VerifySpec(tests=("push",), directions=4, push_time=0.3)
+    rows_c = verify(scenes, spec.replace(backend="mujoco"))
+    rows_j = verify(scenes, spec.replace(backend="mjx"))
+    a = agreement(rows_c, rows_j)
+    assert a["environments"] >= 0.95 and a["candidates"] >= 0.95, a
+    held = [r["passed"] for r in rows_c]
+    assert any(held) and not all(held)               # the set spans held and escaping cases
+
+
+def test_tips_removed_escapes_under_push():
+    """At 52 mm the pads (40 mm apart) only touch the 40 mm cross: no grip, only the cage. Without the
+    tips a 10x-weight push up carries the object out; with them it stops at the tips (21 mm of free
+    travel, caged). (At 44 mm the pads' grip holds it with or without tips: 3 N x mu 1 per pad.)"""
+    spec = VerifySpec(backend="mujoco", tests=("push",))
+    rows = verify([fig4(tip_length=0, width=0.052)], spec)
+    up = [r for r in rows if math.isclose(r["direction_angle"], math.pi / 2)]
+    assert up and up[0]["status"] == "escaped" and up[0]["max_displacement"] > 0.03
+    assert not math.isnan(up[0]["escape_time"])
+    rows_tips = verify([fig4(width=0.052)], spec)       # with the tips the cage stops it
+    up_tips = [r for r in rows_tips if math.isclose(r["direction_angle"], math.pi / 2)]
+    assert up_tips[0]["max_displacement"] < 0.03
+
+
+def test_grasp_candidate_holds():
+    """The documented grasp (44 mm) of fig4 survives drop and push (10x weight) in all 8 directions
+    and the 3 shakes within hold_tolerance (10 mm, 15 deg); its pads grip with about 3 N at 3 mm."""
+    scene = fig4()
+    rows = verify([scene], VerifySpec(backend="mujoco"))
+    assert len(rows) == 8 + 8 + 3
+    assert all(r["passed"] and r["status"] == "held" for r in rows), rows
+    assert max(r["max_displacement"] for r in rows) < 0.006
+    c = confusion(["grasp"], rows)
+    assert c["agreement"] == 1.0 and c["table"] == {"grasp": {"held": 1, "failed": 0}}
+    rows = verify([fig4(width=0.056)], VerifySpec(backend="mujoco", tests=("push",)))
+    assert not all(r["passed"] for r in rows)           # too wide: no grip, the push carries it off
+
+
+def test_pad_stiffness_is_mass_independent():
+    """The pad model's grip force at a given squeeze does not depend on the object's density."""
+    import mujoco
+    forces = []
+    for density in (1000.0, 4000.0):
+        spec = VerifySpec(density=density)
+        xml, info = build_model(fig4(), spec)
+        assert info["pad_stiffness"] == pytest.approx(1000.0)
+        m = mujoco.MjModel.from_xml_string(xml)
+        d = mujoco.MjData(m)
+        d.qpos[:] = info["qpos0"]
+        d.qpos[info["qpos_finger"]] = 0.0
+        for _ in range(300):
+            mujoco.mj_step(m, d)
+        forces.append(abs(float(d.actuator_force[-1])))
+    assert 2.0 < forces[0] < 4.5 and forces[1] == pytest.approx(forces[0], rel=0.05), forces
+
+
+def test_exploding_state_is_unstable_never_a_pass():
+    # a held object faster than unstable_speed counts as exploding (here the threshold is set below
+    # the 0.38 m/s the 2 cm, 3 Hz shake gives it), never as a pass
+    spec = VerifySpec(backend="mujoco", tests=("shake",), shake_time=0.5, shake_directions=1, unstable_speed=0.05)
+    rows = verify([fig4(width=0.040)], spec)
+    assert rows[0]["status"] == "unstable" and not rows[0]["passed"]
+    # NaN states (MJX propagates them) are unstable, whatever the displacement says
+    _, info = build_model(fig4(), VerifySpec())
+    spec = VerifySpec()
+    env, _ = protocol.environments([info], ("drop",), spec)
+    layout = {k: info[k] for k in ("qpos_object", "qpos_anchor", "qvel_object")}
+    n = len(env["model"])
+    stats = protocol.initial_stats(n, np)
+    q = np.tile(info["qpos0"], (n, 1))
+    v = np.zeros((n, len(q[0])))
+    t = np.full(n, env["t0"][0] + 0.01)
+    stats = protocol.update(stats, t, q, v, env, layout, spec, np)
+    q[0, 0] = np.nan
+    stats = protocol.update(stats, t + 0.002, q, v, env, layout, spec, np)
+    out = protocol.outcome(stats, spec)
+    assert out[0]["status"] == "unstable" and not out[0]["passed"]
+    assert all(o["status"] == "held" for o in out[1:])
+
+
+def test_confusion_table():
+    rows = [{"candidate": 0, "test": "drop", "passed": True, "status": "held"},
+            {"candidate": 1, "test": "drop", "passed": False, "status": "escaped"},
+            {"candidate": 2, "test": "drop", "passed": True, "status": "held"}]
+    c = confusion(["grasp", "not_caged", "cage_only"], rows)
+    assert c["table"] == {"grasp": {"held": 1, "failed": 0}, "not_caged": {"held": 0, "failed": 1},
+                          "cage_only": {"held": 1, "failed": 0}}
+    assert math.isclose(c["agreement"], 2 / 3)
+    import json
+    json.dumps(c)
+
+
+SHARD_CHILD = r"""
+import json, sys
+import jax
+from cagejax.config import load_scene
+from cagejax.sim import VerifySpec, verify, backends
+assert len(jax.local_devices()) == 2, jax.local_devices()
+scenes = [load_scene(sys.argv[1], [f"hand.params.width={w}"]) for w in (0.044, 0.056)]
+spec = VerifySpec(tests=("push",), directions=4, push_time=0.1, backend="mjx")
+assert backends._sharding(8) is not None
+two = verify(scenes, spec)
+backends._sharding = lambda size: None
+one = verify(scenes, spec)
+print(json.dumps([[r["passed"], r["max_displacement"]] for r in two] + [[r["passed"], r["max_displacement"]] for r in one]))
+"""
+
+
+def test_mjx_sharded_over_two_host_devices_gives_the_same_outcomes(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", SHARD_CHILD, os.path.abspath(FIG4)], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    two, one = res[:len(res) // 2], res[len(res) // 2:]
+    assert [p for p, _ in two] == [p for p, _ in one]
+    assert np.allclose([d for _, d in two], [d for _, d in one], rtol=1e-4, atol=1e-6)
+    assert any(p for p, _ in one) and not all(p for p, _ in one)
