@@ -1,6 +1,26 @@
-"""cagejax: certified caging-based grasping (Egawa & Maeda) for any shape, in JAX."""
+"""cagejax: certified caging-based grasping (Egawa & Maeda) for any shape, in JAX.
+
+``check`` / ``check_many`` decide one configuration / a batch; ``sweep`` maps a hand-parameter region;
+``verify`` simulates configurations in MuJoCo; ``refine`` polishes a grasp's continuous parameters
+with optax; ``minimum_soft_thickness`` finds the thinnest pads that still grasp. ``verify`` imports
+MuJoCo when first called. (``cagejax.sweep`` and ``cagejax.refine`` are these functions; their
+modules are ``sys.modules['cagejax.sweep']`` etc., imported as ``from cagejax.sweep import ...``.)
+"""
 
 from .caging import CageResult, GridSpec, Scene, check, check_many
+from .refine import refine
+from .robustness import minimum_soft_thickness
+from .sweep import sweep
 
 __version__ = "0.1.0"
-__all__ = ["check", "check_many", "Scene", "GridSpec", "CageResult", "__version__"]
+
+
+def verify(scenes, spec=None, on_chunk=None):
+    """Physics verification of ``scenes`` (see :func:`cagejax.sim.verify`); ``spec``: a
+    :class:`cagejax.sim.VerifySpec` (default: the protocol's defaults)."""
+    from . import sim
+    return sim.verify(list(scenes), spec if spec is not None else sim.VerifySpec(), on_chunk)
+
+
+__all__ = ["check", "check_many", "sweep", "verify", "refine", "minimum_soft_thickness", "Scene", "GridSpec",
+           "CageResult", "__version__"]

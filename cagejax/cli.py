@@ -5,7 +5,11 @@
   results store, ``summary.json``, ``candidates.csv`` and ``feasible_region.png``;
 - ``cagejax plot DIR [--point NAME=VALUE ...]`` — the pictures of a finished sweep directory again, and
   one configuration's C-space picture (default: the most robust candidate);
-- ``cagejax run CONFIG`` (the sweep's options) — the main job: sweep, candidates, report.md.
+- ``cagejax verify DIR|CONFIG [--backend mjx|mujoco]`` — physics verification of a finished sweep's
+  candidates and negative controls (or of a config, swept first): verification.csv, verification.png,
+  the ``verification`` entry (confusion table, agreement) of summary.json;
+- ``cagejax run CONFIG`` (the sweep's options, ``--no-verify``, ``--backend``) — the main job: sweep,
+  candidates, verification, report.md.
 
 ``--distributed`` calls ``jax.distributed.initialize()`` (coordinator from ``JAX_COORDINATOR_ADDRESS`` or
 the cluster environment; ``CAGEJAX_NUM_PROCESSES`` / ``CAGEJAX_PROCESS_ID`` where it cannot tell): the
@@ -200,7 +204,7 @@ def _best(scene, spec, summary):
 
 
 def _cmd_run(args) -> int:
-    """The main job: sweep -> candidates -> report.md."""
+    """The main job: sweep -> candidates -> physics verification -> report.md."""
     from . import report
     from .sweep import point_scene
     swept = _do_sweep(args)
@@ -208,9 +212,114 @@ def _cmd_run(args) -> int:
         return 0
     scene, spec, out, summary, rows = swept
     best = _best(scene, spec, summary)
+    softness = None
     if best is not None:
+        from .robustness import minimum_soft_thickness
         report.configuration(out, point_scene(scene, best[0]), best[1], title=f"most robust grasp: {best[1].verdict}")
-    print(f"  report: {report.write(out, scene, spec, summary, rows, best)}")
+        if type(scene.hand).SOFT_THICKNESS is not None:
+            softness = minimum_soft_thickness(point_scene(scene, best[0]), tol=2.5e-4, max_checks=8,
+                                              max_refinements=None)
+            if softness.bracket:
+                print(f"  thinnest {softness.parameter} that grasps: {softness.bracket[0] * 1e3:.2f}"
+                      f"-{softness.bracket[1] * 1e3:.2f} mm")
+    from .store import load
+    plot = report.softness_curve(out, load(out)[2].dataset(), scene) is not None
+    verification = None if args.no_verify else _do_verify(args, scene, spec, out, rows)
+    path = report.write(out, scene, spec, summary, rows, best, verification, softness, plot)
+    print(f"  report: {path}")
+    return 0
+
+
+def _do_verify(args, scene, spec, out, rows) -> dict | None:
+    """Physics verification of a sweep's candidates and negative controls (``rows`` of
+    candidates.csv): verification.csv, verification.png and the ``verification`` entry of
+    summary.json. Returns that entry (None when there is nothing to verify)."""
+    import csv
+    import io
+    import json
+    import time
+
+    from . import report, sim
+    from .config import verify_spec
+    from .sim.plots import outcomes
+    from .store import atomic_write
+    from .sweep import point_scene
+    vspec = verify_spec(scene.config, args.config if hasattr(args, "config") else out)
+    if getattr(args, "backend", None):
+        vspec = vspec.replace(backend=args.backend)
+    if not rows:
+        print("  verify: no candidates or controls to verify")
+        return None
+    scenes = [point_scene(scene, {n: r[n] for n in spec.names}) for r in rows]
+    verdicts = [r["verdict"] for r in rows]
+    bar = None
+    if not (args.quiet or not sys.stderr.isatty()):
+        from tqdm import tqdm
+        bar = tqdm(total=1, unit="chunk", desc="verify", file=sys.stderr)
+
+    def on_chunk(done, total, env_steps, seconds):
+        if bar is not None:
+            bar.total = total
+            bar.n = done
+            bar.set_postfix(env_steps_per_s=f"{env_steps / max(seconds, 1e-9):.3g}")
+            bar.refresh()
+
+    t0 = time.perf_counter()
+    outcome_rows = sim.verify(scenes, vspec, on_chunk=on_chunk)
+    seconds = time.perf_counter() - t0
+    if bar is not None:
+        bar.close()
+    table = []
+    for r in outcome_rows:
+        cand = rows[r["candidate"]]
+        table.append({"role": cand["role"], "rank": cand["rank"], **{n: cand[n] for n in spec.names},
+                      "verdict": cand["verdict"], **r})
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(table[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(table)
+    atomic_write(os.path.join(out, "verification.csv"), buf.getvalue())
+    labels = [f"{r['role'][:4]} {r['rank']}: " + ", ".join(f"{n}={r[n]:g}" for n in spec.names) + f" ({r['verdict']})"
+              for r in rows]
+    report.save_figure(outcomes(outcome_rows, labels, title=f"{scene.name}: physical outcomes ({vspec.backend})"),
+                       os.path.join(out, "verification.png"))
+    conf = sim.confusion(verdicts, outcome_rows)
+    env_steps = sum(r.get("env_steps", 0) for r in outcome_rows)
+    entry = {"backend": vspec.backend, "seconds": seconds, "confusion": conf, "plot": "verification.png",
+             "csv": "verification.csv", "environments": len(outcome_rows)}
+    if env_steps:
+        entry["env_steps"] = env_steps
+    path = os.path.join(out, "summary.json")
+    summary = {}
+    if os.path.exists(path):
+        with open(path, encoding="utf-8") as f:
+            summary = json.load(f)
+    summary["verification"] = entry
+    atomic_write(path, json.dumps(summary, indent=2))
+    grasps = conf["grasp_total"]
+    print(f"  verify ({vspec.backend}): {len(outcome_rows)} environments in {seconds:.1f} s; "
+          f"{conf['grasp_held']}/{grasps} geometric grasps held, agreement {conf['agreement']:.0%} -> verification.csv")
+    return entry
+
+
+def _cmd_verify(args) -> int:
+    """``cagejax verify DIR|CONFIG``: a finished sweep directory's candidates, or a config swept first."""
+    from . import candidates
+    from .store import load
+    if os.path.isdir(args.target):
+        scene, spec, store = load(args.target)
+        out = args.target
+        if not os.path.exists(os.path.join(out, "summary.json")):
+            from .store import StoreError
+            raise StoreError(f"{out}: the sweep is not finished (no summary.json); run cagejax sweep again")
+        rows = candidates.pick(store.dataset())
+    else:
+        args.config = args.target
+        swept = _do_sweep(args)
+        if swept is None:
+            return 0
+        scene, spec, out, _, rows = swept
+    _do_verify(args, scene, spec, out, rows)
     return 0
 
 
@@ -295,7 +404,20 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK, help=f"sweep points per batch (default {DEFAULT_CHUNK})")
         p.add_argument("--distributed", action="store_true",
                        help="several processes share the sweep (jax.distributed; see cagejax.cli)")
+        if name == "run":
+            p.add_argument("--no-verify", action="store_true", help="skip the physics verification")
+            p.add_argument("--backend", choices=("mjx", "mujoco"), help="override verify.backend")
         p.set_defaults(func=func)
+    p = sub.add_parser("verify", help="physics verification (MuJoCo) of a sweep's candidates and negative controls")
+    p.add_argument("target", metavar="DIR|CONFIG", help="a finished sweep directory, or a config to sweep first")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key (CONFIG)")
+    p.add_argument("--out", help="results directory for a CONFIG (default: runs/<config name>)")
+    p.add_argument("--overwrite", action="store_true", help="start the sweep afresh (CONFIG)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK, help="sweep points per batch (CONFIG)")
+    p.add_argument("--distributed", action="store_true", help="see sweep")
+    p.add_argument("--backend", choices=("mjx", "mujoco"), help="override verify.backend")
+    p.set_defaults(func=_cmd_verify)
     p = sub.add_parser("plot", help="pictures of a finished sweep directory")
     p.add_argument("dir", help="results directory of cagejax sweep / run")
     p.add_argument("--point", action="append", default=[], metavar="NAME=VALUE",

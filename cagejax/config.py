@@ -39,7 +39,7 @@ class ConfigError(ValueError):
         super().__init__(f"{source}: {key} = {shown}: {allowed}" if key else f"{source}: {allowed}")
 
 
-_TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep"}
+_TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "refine"}
 _OBJECT = {"shape", "params", "pose"}
 _HAND = {"type", "params", "pose"}
 _GRID = {"resolution", "coarse_levels", "max_refinements", "sample_spacing", "max_cells"}
@@ -141,6 +141,25 @@ def _grid(source, g: dict) -> GridSpec:
     )
 
 
+def verify_spec(data: dict | None, source: str = "<config>"):
+    """The config's ``verify:`` protocol (:class:`cagejax.sim.VerifySpec`; defaults where absent)."""
+    from .sim.spec import parse_verify
+    try:
+        return parse_verify((data or {}).get("verify"))
+    except ParamError as e:
+        raise ConfigError(source, e.key, e.value, e.allowed) from None
+
+
+def refine_spec(data: dict | None, source: str = "<config>", hand_cls=None):
+    """The config's ``refine:`` settings (:class:`cagejax.refine.RefineSpec`; defaults where absent);
+    with ``hand_cls``, parameter names are checked against the hand family too."""
+    from .refine import parse_refine
+    try:
+        return parse_refine((data or {}).get("refine"), hand_cls)
+    except ParamError as e:
+        raise ConfigError(source, e.key, e.value, e.allowed) from None
+
+
 def scene_from_dict(data: dict, source: str = "<config>", name: str | None = None) -> Scene:
     """Validate a config mapping and build its scene."""
     _mapping(source, "", data, _TOP)
@@ -173,6 +192,10 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
             parse_sweep(data["sweep"], type(hand_obj))
         except ParamError as e:
             raise ConfigError(source, e.key, e.value, e.allowed) from None
+    if "verify" in data:
+        verify_spec(data, source)
+    if "refine" in data:
+        refine_spec(data, source, type(hand_obj))
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")

@@ -244,3 +244,32 @@ def sweep_map(ds, ax=None, title: str | None = None):
         ax.legend(handles=handles, fontsize=7, loc="upper right", framealpha=0.9)
     ax.set_title(title or "feasible region")
     return ax
+
+
+def feasible_interval(ds, along: str, against: str, ax=None, title: str | None = None):
+    """From a two-parameter sweep: the interval of ``along`` (e.g. ``width``) where the verdict is a
+    certain ``grasp``, for each value of ``against`` (e.g. ``pad_thickness``) — the softness curve:
+    how the feasible widths grow with the pads. Unknown points are drawn as hollow markers."""
+    import matplotlib.pyplot as plt
+
+    from .caging import VERDICTS
+    ax = ax or plt.subplots(figsize=(6, 4))[1]
+    v = ds["verdict"].transpose(against, along, *[d for d in ds["verdict"].dims if d not in (along, against)])
+    codes = v.values.reshape(v.shape[0], v.shape[1], -1)[:, :, 0].astype(int)
+    xs, ys = ds[along].values, ds[against].values
+    lo, hi = np.full(len(ys), np.nan), np.full(len(ys), np.nan)
+    for i in range(len(ys)):
+        g = xs[codes[i] == VERDICTS.index("grasp")]
+        if len(g):
+            lo[i], hi[i] = g.min(), g.max()
+        u = xs[codes[i] == VERDICTS.index("unknown")]
+        ax.plot(np.full(len(u), ys[i] * 1e3), u * 1e3, "o", mfc="none", mec="0.5", ms=4,
+                label="unknown" if i == 0 and len(u) else None)
+    ax.fill_between(ys * 1e3, lo * 1e3, hi * 1e3, color=ICS, alpha=0.5, label="certified grasp")
+    ax.plot(ys * 1e3, lo * 1e3, ".-", color=ICS)
+    ax.plot(ys * 1e3, hi * 1e3, ".-", color=ICS)
+    ax.set_xlabel(f"{against} (mm)")
+    ax.set_ylabel(f"{along} (mm)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or f"feasible {along} against {against}")
+    return ax

@@ -6,11 +6,14 @@ Files written into a run directory ``DIR``:
     feasible_region.png   the sweep's verdict map (plot.sweep_map)
     best_candidate.png    the most robust grasp: workspace with the escape path, a C-space slice and
                           the (x, y, θ) voxel view (plot.check_figure)
+    softness.png          a sweep over the soft thickness and one other axis: the feasible interval
+    verification.png      the physics outcomes (cagejax.sim.plots.outcomes)
     report.md             the summary, the pictures and the candidates table
 """
 
 from __future__ import annotations
 
+import math
 import os
 
 from .store import atomic_write
@@ -53,10 +56,50 @@ def _table(rows: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, verification: dict | None = None) -> str:
+def softness_curve(out: str, ds, scene) -> str | None:
+    """``softness.png`` when the sweep has the hand's soft-thickness parameter and one other axis:
+    the certified feasible interval of the other one against it (plot.feasible_interval)."""
+    soft = type(scene.hand).SOFT_THICKNESS
+    dims = list(ds["verdict"].dims)
+    if soft not in dims or len(dims) != 2:
+        return None
+    from .plot import feasible_interval
+    other = dims[0] if dims[1] == soft else dims[1]
+    ax = feasible_interval(ds, other, soft, title=f"{scene.name}: feasible {other} against {soft}")
+    ax.figure.tight_layout()
+    return save_figure(ax.figure, os.path.join(out, "softness.png"))
+
+
+def _robustness(best, softness, softness_plot: bool) -> list[str]:
+    point, res = best
+    lines = ["## Robustness", ""]
+    if res.pose_tolerance_translation is not None:
+        rot = res.pose_tolerance_rotation
+        turn = "any rotation" if rot >= math.pi else f"{math.degrees(rot):.1f}° ({rot:.3g} rad)"
+        lines += ["Pose-error tolerance of the most robust grasp (certified lower bounds: the hand closing on an "
+                  "object mis-placed by this much still cages and grasps it):", "",
+                  f"- translation: {res.pose_tolerance_translation * 1e3:.2f} mm",
+                  f"- rotation: {turn}",
+                  f"- combined, in (x, y, ρθ): {res.pose_tolerance_ball * 1e3:.2f} mm", ""]
+    if softness is not None:
+        if softness.thickness is None:
+            lines += [f"Thinnest `{softness.parameter}`: not found ({softness.reason}).", ""]
+        else:
+            lo, hi = softness.bracket
+            lines += [f"Thinnest `{softness.parameter}` that still grasps here: between {lo * 1e3:.2f} and "
+                      f"{hi * 1e3:.2f} mm (certified bisection, {len(softness.history)} checks; {softness.reason}).", ""]
+    if softness_plot:
+        lines += ["![softness](softness.png)", ""]
+    return lines
+
+
+def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, verification: dict | None = None,
+          softness=None, softness_plot: bool = False) -> str:
     """``report.md``: what was swept and found, the feasible-region picture, the candidates, the most
-    robust grasp (``best = (point, result)`` re-checked on its own grid) and, when given, the physics
-    verification (``verification``: its ``summary.json`` content, with ``plot`` the figure's file name)."""
+    robust grasp (``best = (point, result)`` re-checked on its own grid) with its robustness (pose
+    tolerances; ``softness``: a :class:`cagejax.robustness.SoftThickness`; ``softness_plot``:
+    softness.png exists) and, when given, the physics verification (``verification``: the
+    ``verification`` entry of summary.json)."""
     lines = [f"# {scene.name}", ""]
     if scene.config and scene.config.get("description"):
         lines += [scene.config["description"], ""]
@@ -77,6 +120,7 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
                   f"{res.escape_clearance * 1e3:+.2f} mm (the least penetration of the rigid parts an escape "
                   f"needs; the orange path), deformation depth {depth * 1e3:.2f} mm.", "",
                   "![most robust grasp](best_candidate.png)", ""]
+        lines += _robustness(best, softness, softness_plot)
     if verification is None:
         lines += ["Physics verification was not run.", ""]
     else:
@@ -86,21 +130,21 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
     return path
 
 
-def verification_section(summary: dict) -> list[str]:
-    """The report's lines for a verification ``summary.json``: the confusion table and agreement."""
-    lines = ["## Physics verification", ""]
-    conf = summary.get("confusion", {})
-    table = conf.get("table", {})
-    if table:
-        outcomes = sorted({o for row in table.values() for o in row})
-        lines += ["| geometric verdict | " + " | ".join(outcomes) + " |", "|---|" + "---|" * len(outcomes)]
-        for verdict, row in table.items():
-            lines.append(f"| {verdict} | " + " | ".join(str(row.get(o, 0)) for o in outcomes) + " |")
-        lines.append("")
-    if conf.get("agreement") is not None:
-        lines += [f"Agreement of geometry and physics: {conf['agreement']:.0%} "
-                  f"({summary.get('backend', '?')} backend, {summary.get('env_steps', 0):.3g} env-steps in "
-                  f"{summary.get('seconds', 0):.1f} s).", ""]
-    if summary.get("plot"):
-        lines += [f"![verification]({summary['plot']})", ""]
+def verification_section(entry: dict) -> list[str]:
+    """The report's lines for the ``verification`` entry of summary.json: the confusion table
+    (geometric verdict × physical outcome), the outcome per test type and the agreement."""
+    conf = entry["confusion"]
+    lines = ["## Physics verification", "",
+             f"{conf['candidates']} configurations (candidates and negative controls) × every test and "
+             f"direction: {entry['environments']} simulations with the `{entry['backend']}` backend in "
+             f"{entry['seconds']:.1f} s. *Held* = the object stayed in the hand in every test and direction.", "",
+             "| geometric verdict | held | failed |", "|---|---|---|"]
+    for verdict, row in conf["table"].items():
+        lines.append(f"| {verdict} | {row['held']} | {row['failed']} |")
+    lines += ["", "| test | simulations | held | escaped | unstable |", "|---|---|---|---|---|"]
+    for test, t in conf["per_test"].items():
+        lines.append(f"| {test} | {t['environments']} | {t['held']} | {t['escaped']} | {t['unstable']} |")
+    lines += ["", f"Agreement of geometry and physics (verdict `grasp` ⇔ held): **{conf['agreement']:.0%}**; "
+              f"{conf['grasp_held']} of {conf['grasp_total']} certified grasps held. Every outcome is in "
+              f"`{entry['csv']}`.", "", f"![physical outcomes]({entry['plot']})", ""]
     return lines

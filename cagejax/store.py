@@ -47,7 +47,7 @@ def atomic_write(path: str, text: str) -> None:
 
 def fingerprint(config: dict, spec: SweepSpec, chunk_size: int) -> str:
     """Identity of a sweep's results: the config, the order of its axes (the layout) and the chunks."""
-    blob = json.dumps({"config": config, "axes": list(spec.names), "chunk_size": chunk_size},
+    blob = json.dumps({"config": config, "axes": list(spec.names), "chunk_size": chunk_size, "fields": list(FIELDS)},
                       sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -72,7 +72,8 @@ class SweepStore:
             with open(meta_path, encoding="utf-8") as f:
                 old = json.load(f)
             if old.get("fingerprint") != fp:
-                raise StoreError(f"{path}: holds the results of a different config (or chunk size); "
+                raise StoreError(f"{path}: holds the results of a different config (or chunk size, or of an "
+                                 "older cagejax); "
                                  "use another --out directory or pass --overwrite to replace them")
         elif os.path.isdir(path) and os.listdir(path):
             raise StoreError(f"{path}: exists and is not a cagejax results directory; use another --out directory")
@@ -139,4 +140,9 @@ def load(path: str):
     with open(meta_path, encoding="utf-8") as f:
         meta = json.load(f)
     scene, spec, _ = load_sweep(os.path.join(path, "config.yaml"))
-    return scene, spec, SweepStore(path, spec, int(meta["chunk_size"]))
+    store = SweepStore(path, spec, int(meta["chunk_size"]))
+    missing = [f for f in FIELDS if f not in store.group]
+    if missing:
+        raise StoreError(f"{path}: written by an older cagejax (no {', '.join(missing)}); run the sweep again "
+                         "with --overwrite")
+    return scene, spec, store

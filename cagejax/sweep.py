@@ -136,7 +136,7 @@ def my_chunks(n_chunks: int, process: tuple[int, int] | None = None) -> list[int
     return list(range(index, n_chunks, count))
 
 
-def sweep(scene: Scene, spec: SweepSpec, chunk_size: int = DEFAULT_CHUNK,
+def sweep(scene: Scene, spec: SweepSpec | None = None, chunk_size: int = DEFAULT_CHUNK,
           on_chunk: Callable[[int, list[dict]], None] | None = None, skip=frozenset(),
           process: tuple[int, int] | None = None) -> dict:
     """Check every point of ``spec`` around ``scene``; returns ``{field: array of spec.shape}``.
@@ -144,7 +144,12 @@ def sweep(scene: Scene, spec: SweepSpec, chunk_size: int = DEFAULT_CHUNK,
     ``on_chunk(i, rows)`` is called after each chunk (the store writes it there); chunks in ``skip``
     are not computed (resume) and keep NaN / -1 here, as do the chunks of other processes in a
     multi-process run (:func:`my_chunks`). Within a process, each chunk's configurations are sharded
-    over the local devices (:func:`cagejax.cspace.clearance.evaluate`)."""
+    over the local devices (:func:`cagejax.cspace.clearance.evaluate`). ``spec`` defaults to the
+    scene's config's ``sweep:`` key."""
+    if spec is None:
+        if not scene.config or "sweep" not in scene.config:
+            raise ValueError("the scene's config has no sweep: key; pass a SweepSpec")
+        spec = parse_sweep(scene.config["sweep"], type(scene.hand))
     scenes = [point_scene(scene, p) for p in spec.points()]
     box = envelope(scenes)
     out = {f: np.full(spec.size, np.nan if f in FLOAT_FIELDS else -1, np.float64) for f in FIELDS}

@@ -201,7 +201,7 @@ def test_run_writes_the_report(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
     path = config(tmp_path, {"width": {"start": 0.04, "stop": 0.052, "num": 7}})
     out = tmp_path / "run"
-    assert cli.main(["run", path, "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["run", path, "--out", str(out), "--quiet", "--no-verify"]) == 0
     report = (out / "report.md").read_text()
     for f in ("feasible_region.png", "best_candidate.png", "candidates.csv", "summary.json", "results.zarr"):
         assert (out / f).exists(), f
@@ -216,3 +216,43 @@ def test_run_writes_the_report(tmp_path, monkeypatch, capsys):
     assert "--point" in capsys.readouterr().err
     assert cli.main(["plot", str(tmp_path)]) == 2
     assert "not a cagejax results directory" in capsys.readouterr().err
+
+
+def test_verify_a_sweep_directory_and_run_with_verification(tmp_path, monkeypatch, capsys):
+    """`cagejax verify DIR` simulates the candidates and negative controls of a finished sweep with
+    classic MuJoCo: one CSV row per configuration × test × direction, the confusion table in
+    summary.json, the figure; `cagejax run` puts it in the report. Bad verify keys are exit 2."""
+    import csv
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.062, "num": 13}})
+    out = tmp_path / "run"
+    assert cli.main(["sweep", path, "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["verify", str(out), "--backend", "mujoco", "--quiet"]) == 0
+    with open(out / "verification.csv") as f:
+        rows = list(csv.DictReader(f))
+    roles = {r["role"] for r in rows}
+    assert roles == {"candidate", "negative_control"}
+    assert {r["test"] for r in rows} == {"drop", "push", "shake"}
+    n_configs = len({(r["role"], r["rank"]) for r in rows})
+    assert len(rows) == n_configs * (8 + 8 + 3)
+    summary = json.loads((out / "summary.json").read_text())
+    conf = summary["verification"]["confusion"]
+    assert conf["candidates"] == n_configs and 0.0 <= conf["agreement"] <= 1.0
+    assert "grasp" in conf["table"] and (out / "verification.png").exists()
+    assert "points" in summary                       # the sweep's summary is kept
+
+    bad = tmp_path / "bad.yaml"
+    data = yaml.safe_load(open(path))
+    data["verify"] = {"backend": "mujoco", "pushh_factor": 3}
+    bad.write_text(yaml.safe_dump(data))
+    capsys.readouterr()
+    assert cli.main(["check", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "verify.pushh_factor" in err and "\n" not in err.strip()
+
+    data["verify"] = {"backend": "mujoco"}
+    good = tmp_path / "good.yaml"
+    good.write_text(yaml.safe_dump(data))
+    assert cli.main(["run", str(good), "--out", str(tmp_path / "run2"), "--quiet"]) == 0
+    report = (tmp_path / "run2" / "report.md").read_text()
+    assert "## Physics verification" in report and "(verification.png)" in report
