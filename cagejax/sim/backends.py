@@ -174,10 +174,14 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
         stats = protocol.initial_stats(len(idx), jnp, jnp.float32)
         layout_sh = _sharding(len(idx))
         var, d, e, stats = _shard((var, d, e, stats), len(idx), layout_sh)
+        shared = list(leaves[0])
+        if layout_sh is not None:               # the common model fields: replicated on the mesh
+            rep = jax.sharding.NamedSharding(layout_sh.mesh, jax.sharding.PartitionSpec())
+            shared = [jax.device_put(x, rep) if isinstance(x, jax.Array) else x for x in shared]
         n_steps = int(np.ceil(env["t_end"][idx].max() / spec.dt - 1e-9))
         n_blocks = -(-n_steps // spec.block_steps)
         for _ in range(n_blocks):
-            d, stats = fn(list(leaves[0]), var, d, e, stats)
+            d, stats = fn(shared, var, d, e, stats)
         stats = jax.device_get(stats)
         rows = protocol.outcome(stats, spec)
         for j, i in enumerate(real):

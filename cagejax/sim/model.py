@@ -192,7 +192,9 @@ def build_model(scene: Scene, spec: VerifySpec = VerifySpec()) -> tuple[str, dic
     (indices of x, y, θ in qpos), ``qpos_anchor`` ``[A, 2]``, ``qpos_finger``, ``qvel_object``,
     ``object_pose`` (initial ``[x, y, θ]``), ``mass`` (kg), ``weight`` (N, under ``spec.gravity``),
     ``region`` (``[[xmin, ymin], [xmax, ymax]]``, hand frame: the bounding box of the hand's parts the
-    object's origin must stay in), ``floor`` (bool), ``family``, ``thickness``.
+    object's origin must stay in), ``floor`` (bool), ``family``, ``thickness``, ``pad_stiffness``
+    (N/m per face contact) and ``pad_damping`` (N·s/m) of the foam model, ``pad_solref`` (soft geom
+    name → the direct-form ``(S, D)`` written as ``solref="−S −D"``).
     """
     if len(scene.pose) != 3:
         raise ValueError("build_model handles 2D scenes (pose [x, y, θ])")
