@@ -1,6 +1,7 @@
 """Benchmark of the verification backends (issue 4): env-steps/s of MJX at batch 256 against classic
 MuJoCo (``mujoco.rollout``, 2 threads) on the same model and protocol, in one run, and MJX compile
-time on a first run (empty persistent cache) against a second run (cache filled).
+time on a first run (empty persistent cache) against a second run (cache filled): the first
+``verify()`` call of a fresh process minus a second, warm one.
 
     python bench/verify.py [--repeats 3] [--seconds 0.3] [--json out.json]
 
@@ -31,7 +32,11 @@ from cagejax.sim import verify
 scenes, spec = workload(float(sys.argv[2]))
 t1 = time.perf_counter()
 verify(scenes, spec.replace(backend="mjx"))
-print(json.dumps({"first_call_s": time.perf_counter() - t1, "process_s": time.perf_counter() - t0}))
+t2 = time.perf_counter()
+verify(scenes, spec.replace(backend="mjx"))                 # warm: the simulation alone
+t3 = time.perf_counter()
+print(json.dumps({"first_call_s": t2 - t1, "warm_call_s": t3 - t2, "compile_s": (t2 - t1) - (t3 - t2),
+                  "process_s": t3 - t0}))
 """
 
 
@@ -85,13 +90,15 @@ def main() -> None:
     agree = agreement(rows["mujoco"], rows["mjx"])
     result = {"envs": len(rows["mjx"]), "batch": 256, "threads": 2, "env_steps_per_s": med,
               "ratio_mjx_over_mujoco": med["mjx"] / med["mujoco"],
-              "compile_first_s": compile_runs[0]["first_call_s"], "compile_cached_s": compile_runs[1]["first_call_s"],
+              "compile_first_s": compile_runs[0]["compile_s"], "compile_cached_s": compile_runs[1]["compile_s"],
+              "first_call_s": [r["first_call_s"] for r in compile_runs],
               "agreement": agree}
     print(f"\nmedian env-steps/s: MJX (batch 256) {med['mjx']:,.0f}   classic (2 threads) {med['mujoco']:,.0f}"
           f"   ratio MJX/classic = {result['ratio_mjx_over_mujoco']:.3f}  (target >= 0.1, stretch 0.25)")
-    print(f"MJX first call in a fresh process: {compile_runs[0]['first_call_s']:.1f} s with an empty cache, "
-          f"{compile_runs[1]['first_call_s']:.1f} s with the cache filled (targets <= 60 s / <= 10 s; includes "
-          f"one run of the workload)")
+    print(f"MJX compile (first call minus a warm call, fresh process): {compile_runs[0]['compile_s']:.1f} s with "
+          f"an empty cache, {compile_runs[1]['compile_s']:.1f} s with the cache filled (targets <= 60 s / <= 10 s); "
+          f"first calls {compile_runs[0]['first_call_s']:.1f} s / {compile_runs[1]['first_call_s']:.1f} s "
+          f"(include one run of the workload)")
     print(f"pass/fail agreement MJX vs classic: {agree['environments']:.3f} of environments")
     if args.json:
         with open(args.json, "w") as f:

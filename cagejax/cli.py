@@ -8,8 +8,8 @@
 - ``cagejax verify DIR|CONFIG [--backend mjx|mujoco]`` — physics verification of a finished sweep's
   candidates and negative controls (or of a config, swept first): verification.csv, verification.png,
   the ``verification`` entry (confusion table, agreement) of summary.json;
-- ``cagejax run CONFIG`` (the sweep's options, ``--no-verify``, ``--backend``) — the main job: sweep,
-  candidates, verification, report.md.
+- ``cagejax run CONFIG`` (the sweep's options, ``--no-refine``, ``--no-verify``, ``--backend``) — the main
+  job: sweep, candidates, optax refinement of the best one, verification, report.md.
 
 ``--distributed`` calls ``jax.distributed.initialize()`` (coordinator from ``JAX_COORDINATOR_ADDRESS`` or
 the cluster environment; ``CAGEJAX_NUM_PROCESSES`` / ``CAGEJAX_PROCESS_ID`` where it cannot tell): the
@@ -203,21 +203,59 @@ def _best(scene, spec, summary):
     return point, check(point_scene(scene, point))
 
 
-def _cmd_run(args) -> int:
-    """The main job: sweep -> candidates -> physics verification -> report.md."""
+def _do_refine(args, scene, spec, out, best):
+    """Optax refinement from the most robust sweep point: refine.png and the ``refine`` entry of
+    summary.json; returns the :class:`cagejax.refine.RefineResult`."""
+    import json
+
     from . import report
+    from .config import refine_spec
+    from .plot import refine_trace
+    from .refine import refine
+    from .store import atomic_write
+    rspec = refine_spec(scene.config, getattr(args, "config", out), type(scene.hand))
+    start = {n: v for n, v in best[0].items() if n in scene.hand.PARAMS}
+    res = refine(scene, start, rspec)
+    report.save_figure(refine_trace(res), os.path.join(out, "refine.png"))
+    path = os.path.join(out, "summary.json")
+    with open(path, encoding="utf-8") as f:
+        summary = json.load(f)
+    summary["refine"] = res.to_json()
+    atomic_write(path, json.dumps(summary, indent=2))
+    moved = ", ".join(f"{k} {res.start[k]:.5g} -> {res.point[k]:.5g}" for k in res.point)
+    print(f"  refine: {'accepted' if res.accepted else 'kept the start'} ({moved}; objective "
+          f"{(res.start_objective or 0) * 1e3:.3f} -> {(res.objective or 0) * 1e3:.3f} mm, {res.checks} checks, "
+          f"{res.seconds:.1f} s)")
+    return res
+
+
+def _cmd_run(args) -> int:
+    """The main job: sweep -> candidates -> refinement -> physics verification -> report.md."""
+    from . import report
+    from .caging import check
     from .sweep import point_scene
     swept = _do_sweep(args)
     if swept is None:
         return 0
     scene, spec, out, summary, rows = swept
     best = _best(scene, spec, summary)
-    softness = None
+    softness = refined = None
+    if best is not None and not args.no_refine and any(n in scene.hand.PARAMS for n in spec.names):
+        refined = _do_refine(args, scene, spec, out, best)
+        if refined.accepted:
+            point = {n: refined.point.get(n, best[0][n]) for n in spec.names}
+            best = (point, check(point_scene(scene, point)))
+            res = best[1]
+            row = {"role": "refined", "rank": 1, **point, "verdict": res.verdict, "region_distance": float("nan")}
+            row.update({k: getattr(res, k) for k in rows[0] if k not in row and hasattr(res, k)})
+            rows = rows + [{k: row.get(k, float("nan")) for k in rows[0]}]
     if best is not None:
         from .robustness import minimum_soft_thickness
-        report.configuration(out, point_scene(scene, best[0]), best[1], title=f"most robust grasp: {best[1].verdict}")
+        report.configuration(out, point_scene(scene, best[0]), best[1],
+                             title=f"{'refined' if refined is not None and refined.accepted else 'most robust'} "
+                                   f"grasp: {best[1].verdict}")
         if type(scene.hand).SOFT_THICKNESS is not None:
-            softness = minimum_soft_thickness(point_scene(scene, best[0]), tol=2.5e-4, max_checks=8,
+            softness = minimum_soft_thickness(point_scene(scene, best[0]), tol=2.5e-4, max_checks=12,
                                               max_refinements=None)
             if softness.bracket:
                 print(f"  thinnest {softness.parameter} that grasps: {softness.bracket[0] * 1e3:.2f}"
@@ -225,7 +263,7 @@ def _cmd_run(args) -> int:
     from .store import load
     plot = report.softness_curve(out, load(out)[2].dataset(), scene) is not None
     verification = None if args.no_verify else _do_verify(args, scene, spec, out, rows)
-    path = report.write(out, scene, spec, summary, rows, best, verification, softness, plot)
+    path = report.write(out, scene, spec, summary, rows, best, verification, softness, plot, refined)
     print(f"  report: {path}")
     return 0
 
@@ -405,6 +443,7 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--distributed", action="store_true",
                        help="several processes share the sweep (jax.distributed; see cagejax.cli)")
         if name == "run":
+            p.add_argument("--no-refine", action="store_true", help="skip the optax refinement")
             p.add_argument("--no-verify", action="store_true", help="skip the physics verification")
             p.add_argument("--backend", choices=("mjx", "mujoco"), help="override verify.backend")
         p.set_defaults(func=func)

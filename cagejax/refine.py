@@ -639,31 +639,3 @@ def refine(scene: Scene, start: dict | None = None, spec: RefineSpec | None = No
 
 def _fmt(point: Mapping) -> str:
     return "(" + ", ".join(f"{k}={v:.6g}" for k, v in point.items()) + ")"
-
-
-def trace_figure(result: RefineResult, ax=None):
-    """The objective per optax step (mm) with the round boundaries and the certified start and final
-    objectives; returns the matplotlib figure."""
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6, 3.5))
-    else:
-        fig = ax.figure
-    steps = np.arange(1, len(result.trace) + 1)
-    ax.plot(steps, 1e3 * np.asarray(result.trace, float), color="#0072B2", lw=1.5,
-            label="objective (fixed witnesses)")
-    for i, s in enumerate(result.round_starts):
-        ax.axvline(s + 0.5, color="#999999", lw=0.8, ls=":", label="round start" if i == 0 else None)
-    if result.start_objective is not None:
-        ax.axhline(1e3 * result.start_objective, color="#555555", lw=1, ls="--", label="start (certified)")
-    if result.accepted and result.objective is not None:
-        ax.axhline(1e3 * result.objective, color="#009E73", lw=1, ls="--", label="refined (certified)")
-    ax.set_xlabel("optax step")
-    ax.set_ylabel("objective J (mm)")
-    moved = ", ".join(f"{k} {result.start[k]:.5g} → {result.point[k]:.5g}" for k in result.point)
-    ax.set_title(("accepted: " if result.accepted else "rejected: ") + moved + " (m / rad)", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
-    ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    return fig

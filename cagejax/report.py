@@ -7,6 +7,7 @@ Files written into a run directory ``DIR``:
     best_candidate.png    the most robust grasp: workspace with the escape path, a C-space slice and
                           the (x, y, θ) voxel view (plot.check_figure)
     softness.png          a sweep over the soft thickness and one other axis: the feasible interval
+    refine.png            the optax refinement's objective per step (plot.refine_trace)
     verification.png      the physics outcomes (cagejax.sim.plots.outcomes)
     report.md             the summary, the pictures and the candidates table
 """
@@ -93,10 +94,22 @@ def _robustness(best, softness, softness_plot: bool) -> list[str]:
     return lines
 
 
+def _refinement(res) -> list[str]:
+    moved = ", ".join(f"`{k}` {res.start[k]:.5g} → {res.point[k]:.5g}" for k in res.point)
+    j0 = "—" if res.start_objective is None else f"{res.start_objective * 1e3:.3f} mm"
+    j1 = "—" if res.objective is None else f"{res.objective * 1e3:.3f} mm"
+    return ["## Refinement (optax)", "",
+            f"From the most robust sweep point, {len(res.trace)} optax steps in {len(res.round_starts)} rounds "
+            f"({res.checks} certified checks, {res.seconds:.1f} s): {moved}; objective {j0} → {j1}. "
+            f"{'Accepted' if res.accepted else 'Not accepted, the sweep point is kept'}: {res.reason}.", "",
+            "![refinement trace](refine.png)", ""]
+
+
 def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, verification: dict | None = None,
-          softness=None, softness_plot: bool = False) -> str:
+          softness=None, softness_plot: bool = False, refined=None) -> str:
     """``report.md``: what was swept and found, the feasible-region picture, the candidates, the most
-    robust grasp (``best = (point, result)`` re-checked on its own grid) with its robustness (pose
+    robust (or refined: ``refined``, a :class:`cagejax.refine.RefineResult`) grasp (``best = (point,
+    result)`` re-checked on its own grid) with its robustness (pose
     tolerances; ``softness``: a :class:`cagejax.robustness.SoftThickness`; ``softness_plot``:
     softness.png exists) and, when given, the physics verification (``verification``: the
     ``verification`` entry of summary.json)."""
@@ -111,11 +124,14 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
         lines += [f"Certified grasps for {spec.names[0]} in [{lo:g}, {hi:g}].", ""]
     lines += ["![feasible region](feasible_region.png)", "", "## Candidates", ""]
     lines += _table(rows) or ["No certified grasp in the sweep.", ""]
+    if refined is not None:
+        lines += _refinement(refined)
     if best is not None:
         point, res = best
         where = ", ".join(f"{n} = {v:g}" for n, v in point.items())
         depth = res.deformation_depth if res.deformation_depth is not None else float("nan")
-        lines += ["## Most robust grasp", "",
+        kind = "Refined grasp" if refined is not None and refined.accepted else "Most robust grasp"
+        lines += [f"## {kind}", "",
                   f"{where}, re-checked on its own grid: verdict **{res.verdict}**, escape clearance "
                   f"{res.escape_clearance * 1e3:+.2f} mm (the least penetration of the rigid parts an escape "
                   f"needs; the orange path), deformation depth {depth * 1e3:.2f} mm.", "",

@@ -53,3 +53,22 @@ def test_disc_has_no_voxel_view():
     with pytest.raises(ValueError, match="no θ axis"):
         cspace_voxels(res)
     assert len(check_figure(s, res).axes) == 2
+
+
+def test_feasible_interval_of_a_width_by_pad_sweep():
+    """The softness curve: per pad thickness, the band between the smallest and largest certified
+    grasp width (a synthetic Dataset: grasp iff 2R < w < 2R + 2p, the ORACLES B rule)."""
+    import xarray as xr
+
+    from cagejax.caging import VERDICTS
+    from cagejax.plot import feasible_interval
+    w = np.linspace(0.036, 0.056, 21)
+    p = np.array([0.002, 0.004, 0.006])
+    grasp = (w[:, None] > 0.04) & (w[:, None] < 0.04 + 2 * p[None, :])
+    codes = np.where(grasp, VERDICTS.index("grasp"), VERDICTS.index("cage_only"))
+    ds = xr.Dataset({"verdict": (("width", "pad_thickness"), codes)}, coords={"width": w, "pad_thickness": p})
+    ax = feasible_interval(ds, "width", "pad_thickness")
+    lo, hi = ax.lines[-2].get_ydata(), ax.lines[-1].get_ydata()
+    np.testing.assert_allclose(lo, [41, 41, 41])
+    np.testing.assert_allclose(hi, [43, 47, 51])
+    assert ax.get_xlabel() == "pad_thickness (mm)" and ax.get_ylabel() == "width (mm)"

@@ -309,7 +309,8 @@ def test_trace_figure(refined):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig = R.trace_figure(refined)
+    from cagejax.plot import refine_trace
+    fig = refine_trace(refined)
     ax = fig.axes[0]
     assert "mm" in ax.get_ylabel() and "step" in ax.get_xlabel()
     assert len(ax.lines[0].get_xdata()) == len(refined.trace)

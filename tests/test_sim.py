@@ -27,7 +27,12 @@ def test_parse_verify_defaults_and_errors():
     assert spec.shake_amplitude == 0.02 and spec.shake_frequency == 3.0 and spec.shake_directions == 3
     s = parse_verify({"hold_tolerance": [0.005, 10], "backend": "mujoco", "tests": ["drop"]})
     assert s.hold_distance == 0.005 and math.isclose(s.hold_angle, math.radians(10)) and s.tests == ("drop",)
-    for raw, key in [({"bogus": 1}, "verify.bogus"), ({"backend": "ode"}, "verify.backend"),
+    s = parse_verify({"solver_tolerance": 1e-8, "max_contact_points": 0, "max_geom_pairs": 0})
+    assert s.solver_tolerance == 1e-8 and s.max_contact_points == 0 and s.max_geom_pairs == 0
+    xml, _ = build_model(fig4(), s)
+    assert "<custom>" not in xml                         # 0 = no MJX contact budget
+    assert 'name="max_geom_pairs"' in build_model(fig4(), VerifySpec())[0]
+    for raw, key in [({"bogus": 1}, "verify.bogus"), ({"max_geom_pairs": -1}, "verify.max_geom_pairs"), ({"backend": "ode"}, "verify.backend"),
                      ({"tests": ["drop", "wiggle"]}, "verify.tests"), ({"dt": -1}, "verify.dt"),
                      ({"chunk_size": 512}, "verify.chunk_size"), ({"directions": 0}, "verify.directions"),
                      ({"hold_tolerance": [0.01]}, "verify.hold_tolerance"), ({"open_factor": 0.5}, "verify.open_factor")]:
@@ -147,6 +152,41 @@ def test_exploding_state_is_unstable_never_a_pass():
     out = protocol.outcome(stats, spec)
     assert out[0]["status"] == "unstable" and not out[0]["passed"]
     assert all(o["status"] == "held" for o in out[1:])
+
+
+def test_explosion_before_escape_is_unstable_after_escape_is_escaped():
+    """Both orders: a NaN or an explosion (speed > unstable_speed) while the object is still inside the
+    region (held, or failed by displacement only) is ``unstable``; after its origin clearly left the
+    region (at an earlier step) the object stays ``escaped``."""
+    _, info = build_model(fig4(), VerifySpec())
+    spec = VerifySpec()
+    env, _ = protocol.environments([info], ("drop",), spec)
+    layout = {k: info[k] for k in ("qpos_object", "qpos_anchor", "qvel_object")}
+    n = len(env["model"])                       # 8 drop directions of one candidate
+    assert n >= 6
+    ox, oy = info["qpos_object"][:2]
+    vx = info["qvel_object"][0]
+    stats = protocol.initial_stats(n, np)
+    q = np.tile(info["qpos0"], (n, 1))
+    v = np.zeros((n, q.shape[1]))
+    t = np.full(n, env["t0"][0] + 0.01)
+    stats = protocol.update(stats, t, q, v, env, layout, spec, np)        # reference pose, all held
+    # step 1: envs 2, 3 leave the region (1 m away), env 4 slides 12 mm (failed, still inside)
+    q1 = q.copy()
+    q1[[2, 3], ox] += 1.0
+    q1[4, oy] += 0.012
+    stats = protocol.update(stats, t + spec.dt, q1, v, env, layout, spec, np)
+    # step 2: env 0 NaN while held, env 1 explodes while held, env 2 NaN and env 3 explodes after
+    # escaping, env 4 NaN after failing inside the region; the rest stay held
+    q2, v2 = q1.copy(), v.copy()
+    q2[[0, 2, 4], ox] = np.nan
+    v2[[1, 3], vx] = 10 * spec.unstable_speed
+    stats = protocol.update(stats, t + 2 * spec.dt, q2, v2, env, layout, spec, np)
+    out = protocol.outcome(stats, spec)
+    assert [o["status"] for o in out[:5]] == ["unstable", "unstable", "escaped", "escaped", "unstable"], out
+    assert not any(o["passed"] for o in out[:5])
+    assert all(o["status"] == "held" for o in out[5:])
+    assert out[2]["escape_time"] == pytest.approx(0.01 + spec.dt) and out[3]["escape_time"] == pytest.approx(0.01 + spec.dt)
 
 
 def test_confusion_table():

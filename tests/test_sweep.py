@@ -208,6 +208,11 @@ def test_run_writes_the_report(tmp_path, monkeypatch, capsys):
         if f.endswith(".png"):
             assert f"({f})" in report
     assert "| candidate | 1 |" in report and "verdict **grasp**" in report
+    # the robustness of the chosen grasp: optax refinement, pose tolerance, the thinnest pads
+    assert "## Refinement (optax)" in report and (out / "refine.png").exists()
+    assert "translation:" in report and "Thinnest `pad_thickness`" in report
+    refine = json.loads((out / "summary.json").read_text())["refine"]
+    assert refine["verdict"] == "grasp" or not refine["accepted"]
     # the pictures again from the directory, and one chosen point's C-space picture
     capsys.readouterr()
     assert cli.main(["plot", str(out), "--point", "width=0.05"]) == 0

@@ -19,6 +19,11 @@ compensated by its actuators, as with gravcomp), so one model serves every gravi
   ``contype 0, conaffinity 1``): no hand self-collision, no object self-collision. Hand geoms have
   priority 1, so their friction, solref and solimp apply: rigid ``(rigid_timeconst, 1)`` (MuJoCo's
   time-constant form: stiff whatever the masses). Soft geoms: see *Pads* below.
+- **MJX contact budget**: ``spec.max_geom_pairs`` / ``spec.max_contact_points`` are written as
+  MJX's custom numerics of those names (classic MuJoCo ignores them): MJX runs its narrow phase on
+  the closest pairs only and hands the solver the deepest points only (see
+  :class:`cagejax.sim.spec.VerifySpec`); every allowed pair otherwise costs its 4 box–box points
+  every step, touching or not.
 - **Pads** (soft geoms): a foam pad is a linear spring-damper whose stiffness does not depend on the
   object's mass. Foam model: ``k = pad_modulus · pad_area / (softness · t)`` (N/m) per face contact,
   ``t`` the pad (foam) thickness (m) of the hand; the defaults (50 kPa, 1.2 cm², softness 1) give
@@ -173,6 +178,16 @@ def pad_solref(spec: VerifySpec, pad_thickness: float, mass: float, invweight: f
     return s, s * c_point / k_point
 
 
+def _mjx_numerics(spec: VerifySpec) -> list[str]:
+    """MJX's custom numerics ``max_contact_points`` / ``max_geom_pairs`` (0 = not written; classic
+    MuJoCo ignores them): one ``<custom>`` line, or none."""
+    nums = [(k, v) for k, v in (("max_contact_points", spec.max_contact_points),
+                                ("max_geom_pairs", spec.max_geom_pairs)) if v > 0]
+    if not nums:
+        return []
+    return ["  <custom>" + "".join(f'<numeric name="{k}" data="{v}"/>' for k, v in nums) + "</custom>"]
+
+
 def _hand_prim(part) -> dict:
     if len(part) == 5:
         cx, cy, hx, hy, _ = part
@@ -285,9 +300,11 @@ def build_model(scene: Scene, spec: VerifySpec = VerifySpec()) -> tuple[str, dic
         f'<mujoco model="cagejax_{scene.name}">',
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{_fmt(spec.dt)}" gravity="0 0 0" integrator="Euler" cone="{spec.cone}" impratio="{_fmt(spec.impratio)}" '
-        f'solver="Newton" iterations="{spec.solver_iterations}" ls_iterations="{spec.solver_ls_iterations}">',
+        f'solver="Newton" iterations="{spec.solver_iterations}" ls_iterations="{spec.solver_ls_iterations}" '
+        f'tolerance="{_fmt(spec.solver_tolerance)}">',
         '    <flag contact="enable"/>',
         '  </option>',
+        *_mjx_numerics(spec),
         '  <default>',
         '    <default class="object"><geom contype="1" conaffinity="0" condim="3" priority="0" '
         'friction="0.5 0.005 0.0001" rgba="0.85 0.37 0.0 1"/></default>',

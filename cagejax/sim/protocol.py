@@ -155,8 +155,10 @@ def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec
     failed = in_test & ((disp >= spec.hold_distance) | (rot >= spec.hold_angle) | outside)
     speed = xp.sqrt(qvel[:, layout["qvel_object"][0]] ** 2 + qvel[:, layout["qvel_object"][1]] ** 2)
     finite = xp.all(xp.isfinite(qpos), axis=1) & xp.all(xp.isfinite(qvel), axis=1)
-    # a fast object counts only while it is still held (an escaped object may fly off freely)
-    bad = (~finite) | ((speed > spec.unstable_speed) & xp.isnan(stats["escape_time"]))
+    # NaN or a speed above unstable_speed is an explosion, unless the object had already clearly
+    # escaped (its origin left the region at an earlier step): an escaped object may fly off freely,
+    # and its outcome stays "escaped"; before that (held, or failed but still inside) it is "unstable"
+    bad = ((~finite) | (speed > spec.unstable_speed)) & (stats["outside"] < 0.5)
     live = t <= env["t_end"] + 0.5 * spec.dt
     big = xp.where(finite, 0.0, np.inf)                    # NaN states count as unbounded motion
     return {
@@ -173,11 +175,15 @@ def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec
 
 def outcome(stats: dict, spec: VerifySpec) -> list[dict]:
     """Host-side rows ``{passed, status, max_displacement, max_rotation, escape_time}`` of finished
-    environments (``status``: ``held`` | ``escaped`` | ``unstable``; unstable never passes)."""
+    environments (``status``: ``held`` | ``escaped`` | ``unstable``; unstable never passes). An
+    explosion (NaN, or an object faster than ``spec.unstable_speed``) is ``unstable`` if it happened
+    while the object was still inside the region (held, or failed by displacement / rotation alone),
+    ``escaped`` if the object's origin had already left the region at an earlier step."""
     s = {k: np.asarray(v, np.float64) for k, v in stats.items()}
     out = []
     for i in range(len(s["unstable"])):
-        unstable = bool(s["unstable"][i] > 0.5) or not np.isfinite(s["max_displacement"][i])
+        clearly_escaped = bool(s["outside"][i] > 0.5)         # left the region before any NaN
+        unstable = bool(s["unstable"][i] > 0.5) or (not np.isfinite(s["max_displacement"][i]) and not clearly_escaped)
         escaped = not np.isnan(s["escape_time"][i])
         status = "unstable" if unstable else ("escaped" if escaped else "held")
         out.append({"passed": status == "held", "status": status,

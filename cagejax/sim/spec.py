@@ -44,7 +44,8 @@ class VerifySpec:
     Pass: the object's pose relative to the hand (frame estimated from the actuated bodies) moves
     less than ``hold_distance`` (m) and ``hold_angle`` (rad) from its pose at the start of the test,
     and its origin never leaves the bounding box of the hand's parts. NaN, or an object speed above
-    ``unstable_speed`` (m/s), is ``unstable`` (never a pass).
+    ``unstable_speed`` (m/s), is ``unstable`` (never a pass) unless the object's origin had already
+    left that region (then it stays ``escaped``: an escaped object may fly off).
 
     Model: 2D scenes are planar; parts are prisms ``thickness`` (m) thick along z (the hand's
     ``2·thickness``, so every contact is on side faces), object density ``density`` (kg/m³).
@@ -62,6 +63,18 @@ class VerifySpec:
     MuJoCo's ``impratio`` (elliptic: the friction rows are ``impratio`` times harder than the normal
     row; elliptic with impratio 100 held the push but went unstable under shake at dt = 2 ms).
     Floor (mobile robots): dry friction ``floor_friction`` × weight on the object's planar joints.
+    Solver: Newton, at most ``solver_iterations`` iterations of at most ``solver_ls_iterations``
+    line-search steps, stopping early once the relative improvement is below ``solver_tolerance``
+    (MuJoCo's ``opt.tolerance``; 1e-6 instead of MuJoCo's 1e-8, which MJX's float32 never reaches,
+    so it always ran every iteration; classic outcomes unchanged, see bench/README.md).
+    ``max_contact_points`` (MJX only, 0 = no limit; MJX's custom numeric of that name): the
+    constraint solver gets only the that many deepest of the contact candidates MJX computes (every
+    allowed geom pair emits 4 box–box points every step, touching or not: 56 for the fig4 cross);
+    it changes nothing while at most that many points are within the contact margin.
+    ``max_geom_pairs`` (MJX only, 0 = no limit): each collision group (e.g. every box–box pair) is
+    first culled to its that many closest pairs by bounding-sphere distance (MJX's broad phase), so
+    the narrow phase runs on 8 of the fig4 cross's 14 hand–object pairs. A coarse cull (spheres):
+    check agreement with ``backend: mujoco`` when a scene has many more pairs (e.g. a capsule torus).
     Backends: ``mjx`` (batched JAX, chunks of ``chunk_size`` ≤ 256 environments, ``block_steps`` steps
     per compiled call) or ``mujoco`` (classic ``mujoco.rollout`` on ``threads`` threads).
     """
@@ -107,6 +120,9 @@ class VerifySpec:
     density: float = 1000.0
     solver_iterations: int = 20
     solver_ls_iterations: int = 10
+    solver_tolerance: float = 1e-6
+    max_contact_points: int = 24
+    max_geom_pairs: int = 8
 
     def replace(self, **kw) -> "VerifySpec":
         return dataclasses.replace(self, **kw)
@@ -119,11 +135,12 @@ class VerifySpec:
 
 _POSITIVE = {"gravity", "close_time", "drop_time", "push_factor", "push_time", "shake_amplitude",
              "shake_frequency", "shake_time", "transport_time", "hold_distance", "hold_angle", "unstable_speed",
-             "dt", "softness", "impratio", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
+             "dt", "softness", "impratio", "solver_tolerance", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
 _NONNEG = {"settle_time", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
            "floor_friction"}
 _INTS = {"directions": 1, "shake_directions": 1, "shake_seed": 0, "chunk_size": 1, "block_steps": 1,
-         "threads": 1, "solver_iterations": 1, "solver_ls_iterations": 1}
+         "threads": 1, "solver_iterations": 1, "solver_ls_iterations": 1,
+         "max_contact_points": 0, "max_geom_pairs": 0}
 _ANGLES = {"shake_gravity_angle", "transport_turn"}
 
 
