@@ -374,26 +374,40 @@ def pose_tolerance(component: np.ndarray, grid: Grid, q: np.ndarray, radius: flo
 
 def _local_pose_tolerance(geom, grid: Grid, q: np.ndarray, hand: int, k_over: np.ndarray
                           ) -> tuple[float, float, float]:
-    """Sharper pose tolerances from a local refinement: the block of cells around ``q_obj`` that the
-    tolerance can reach (the nearest cell outside ``K⁺`` bounds it: no pose there is in the component)
-    is re-evaluated on cells 4× finer along θ and 2× along x, y (4× without a θ axis: the rotation
-    term of δ dominates at the usual resolutions), with boundary samples to match; its certainly
-    free cells joined to ``q_obj`` inside the block form a smaller ``K⁻`` (a path inside the block is a
-    path), and the block's border counts as outside. Same certificate, smaller δ."""
+    """Sharper pose tolerances from local refinements around ``q_obj``: the poses the tolerances can
+    reach (the nearest cell outside ``K⁺`` bounds them: no pose there is in the component) are
+    re-evaluated on cells 4× finer along θ and 2× along x, y (4× without a θ axis: the rotation term of
+    δ dominates at the usual resolutions), with boundary samples to match — a block around ``q_obj``
+    for the translation and ball tolerances, and a thin column along θ through ``q_obj`` for the
+    rotation tolerance. In each, the certainly free cells joined to ``q_obj`` inside it form a smaller
+    ``K⁻`` (a path inside is a path) and its border counts as outside. Same certificate, smaller δ."""
     reach = pose_tolerance(k_over, grid, q, geom.radius)            # upper bounds, per kind
+    t = grid.translation_axes
+    if grid.ndim == t:
+        trans, _, _ = _block_tolerance(geom, grid, q, hand, reach[0], 0.0)
+        return trans, math.pi, trans
+    rho = max(geom.radius, 1e-12)
+    trans, _, ball = _block_tolerance(geom, grid, q, hand, max(reach[0], reach[2]), reach[2] / rho)
+    _, rot, _ = _block_tolerance(geom, grid, q, hand, 0.0, reach[1])
+    return trans, rot, ball
+
+
+def _block_tolerance(geom, grid: Grid, q, hand: int, radius_xy: float, radius_theta: float):
+    """Pose tolerances on one refined block around ``q`` reaching ``radius_xy`` (m) and
+    ``radius_theta`` (rad) beyond it (see :func:`_local_pose_tolerance`)."""
     size = grid.cell_size
     t = grid.translation_axes
-    radius = [max(reach[0], reach[2])] * t + [max(reach[1], reach[2] / max(geom.radius, 1e-12))] * (grid.ndim - t)
     lower, upper, shape, periodic = [], [], [], []
     for a in range(grid.ndim):
-        whole = grid.periodic[a] and 2 * radius[a] >= grid.upper[a] - grid.lower[a]
+        radius = radius_xy if a < t else radius_theta
+        whole = grid.periodic[a] and 2 * radius >= grid.upper[a] - grid.lower[a]
         periodic.append(whole)
         f = 4 if (a >= t or grid.ndim == t) else 2
         if whole:                                                # the whole θ period, wrapping
             lo, n = grid.lower[a], grid.shape[a]
         else:
             k = int(np.floor((q[a] - grid.lower[a]) / size[a]))
-            m = int(np.ceil(radius[a] / size[a])) + 1
+            m = int(np.ceil(radius / size[a])) + 1
             step = 8 // f                                        # n * f a multiple of 8: few jitted shapes
             n = -(-(2 * m + 1) // step) * step
             lo = grid.lower[a] + (k - m) * size[a]
