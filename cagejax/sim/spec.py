@@ -66,14 +66,16 @@ class VerifySpec:
     Solver: Newton, at most ``solver_iterations`` iterations of at most ``solver_ls_iterations``
     line-search steps, stopping early once the relative improvement is below ``solver_tolerance``
     (MuJoCo's ``opt.tolerance``; 1e-6 instead of MuJoCo's 1e-8, which MJX's float32 never reaches,
-    so it always ran every iteration; classic outcomes unchanged, see bench/README.md).
+    so it always ran every iteration). 10 / 5 / 1e-6 instead of 20 / 10 / 1e-8 left classic
+    MuJoCo's outcomes identical on the bench workload and the tests' cases (bench/README.md);
+    4 / 4 did not (216 → 208 of 256 held).
     ``max_contact_points`` (MJX only, 0 = no limit; MJX's custom numeric of that name): the
     constraint solver gets only the that many deepest of the contact candidates MJX computes (every
     allowed geom pair emits 4 box–box points every step, touching or not: 56 for the fig4 cross);
     it changes nothing while at most that many points are within the contact margin.
     ``max_geom_pairs`` (MJX only, 0 = no limit): each collision group (e.g. every box–box pair) is
     first culled to its that many closest pairs by bounding-sphere distance (MJX's broad phase), so
-    the narrow phase runs on 8 of the fig4 cross's 14 hand–object pairs. A coarse cull (spheres):
+    the narrow phase runs on 6 of the fig4 cross's 14 hand–object pairs. A coarse cull (spheres):
     check agreement with ``backend: mujoco`` when a scene has many more pairs (e.g. a capsule torus).
     Backends: ``mjx`` (batched JAX, chunks of ``chunk_size`` ≤ 256 environments, ``block_steps`` steps
     per compiled call) or ``mujoco`` (classic ``mujoco.rollout`` on ``threads`` threads).
@@ -118,11 +120,11 @@ class VerifySpec:
     floor_friction: float = 0.3
     thickness: float = 0.01
     density: float = 1000.0
-    solver_iterations: int = 20
-    solver_ls_iterations: int = 10
+    solver_iterations: int = 10
+    solver_ls_iterations: int = 5
     solver_tolerance: float = 1e-6
-    max_contact_points: int = 24
-    max_geom_pairs: int = 8
+    max_contact_points: int = 16
+    max_geom_pairs: int = 6
 
     def replace(self, **kw) -> "VerifySpec":
         return dataclasses.replace(self, **kw)
