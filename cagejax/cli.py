@@ -206,22 +206,16 @@ def _best(scene, spec, summary):
 def _do_refine(args, scene, spec, out, best):
     """Optax refinement from the most robust sweep point: refine.png and the ``refine`` entry of
     summary.json; returns the :class:`cagejax.refine.RefineResult`."""
-    import json
-
     from . import report
     from .config import refine_spec
     from .plot import refine_trace
     from .refine import refine
-    from .store import atomic_write
+    from .store import update_summary
     rspec = refine_spec(scene.config, getattr(args, "config", out), type(scene.hand))
     start = {n: v for n, v in best[0].items() if n in scene.hand.PARAMS}
     res = refine(scene, start, rspec)
     report.save_figure(refine_trace(res), os.path.join(out, "refine.png"))
-    path = os.path.join(out, "summary.json")
-    with open(path, encoding="utf-8") as f:
-        summary = json.load(f)
-    summary["refine"] = res.to_json()
-    atomic_write(path, json.dumps(summary, indent=2))
+    update_summary(out, "refine", res.to_json())
     moved = ", ".join(f"{k} {res.start[k]:.5g} -> {res.point[k]:.5g}" for k in res.point)
     print(f"  refine: {'accepted' if res.accepted else 'kept the start'} ({moved}; objective "
           f"{(res.start_objective or 0) * 1e3:.3f} -> {(res.objective or 0) * 1e3:.3f} mm, {res.checks} checks, "
@@ -274,13 +268,12 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
     summary.json. Returns that entry (None when there is nothing to verify)."""
     import csv
     import io
-    import json
     import time
 
     from . import report, sim
     from .config import verify_spec
     from .sim.plots import outcomes
-    from .store import atomic_write
+    from .store import atomic_write, update_summary
     from .sweep import point_scene
     vspec = verify_spec(scene.config, args.config if hasattr(args, "config") else out)
     if getattr(args, "backend", None):
@@ -327,13 +320,7 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
              "csv": "verification.csv", "environments": len(outcome_rows)}
     if env_steps:
         entry["env_steps"] = env_steps
-    path = os.path.join(out, "summary.json")
-    summary = {}
-    if os.path.exists(path):
-        with open(path, encoding="utf-8") as f:
-            summary = json.load(f)
-    summary["verification"] = entry
-    atomic_write(path, json.dumps(summary, indent=2))
+    update_summary(out, "verification", entry)
     grasps = conf["grasp_total"]
     print(f"  verify ({vspec.backend}): {len(outcome_rows)} environments in {seconds:.1f} s; "
           f"{conf['grasp_held']}/{grasps} geometric grasps held, agreement {conf['agreement']:.0%} -> verification.csv")
@@ -343,13 +330,11 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
 def _cmd_verify(args) -> int:
     """``cagejax verify DIR|CONFIG``: a finished sweep directory's candidates, or a config swept first."""
     from . import candidates
-    from .store import load
+    from .store import load, read_summary
     if os.path.isdir(args.target):
         scene, spec, store = load(args.target)
         out = args.target
-        if not os.path.exists(os.path.join(out, "summary.json")):
-            from .store import StoreError
-            raise StoreError(f"{out}: the sweep is not finished (no summary.json); run cagejax sweep again")
+        read_summary(out)                        # the sweep must be finished
         rows = candidates.pick(store.dataset())
     else:
         args.config = args.target
@@ -382,7 +367,7 @@ def _cmd_plot(args) -> int:
 
     from . import report
     from .caging import check
-    from .store import StoreError, load
+    from .store import load, read_summary
     from .sweep import point_scene
     scene, spec, store = load(args.dir)
     ds = store.dataset()
@@ -392,12 +377,7 @@ def _cmd_plot(args) -> int:
         point = {n: point.get(n, float(ds[n].values[len(ds[n]) // 2])) for n in spec.names}
         name = "point_" + "_".join(f"{n}{v:g}" for n, v in point.items()) + ".png"
     else:
-        import json
-        path = os.path.join(args.dir, "summary.json")
-        if not os.path.exists(path):
-            raise StoreError(f"{args.dir}: the sweep is not finished (no summary.json); run cagejax sweep again")
-        with open(path, encoding="utf-8") as f:
-            cands = json.load(f).get("candidates") or []
+        cands = read_summary(args.dir).get("candidates") or []
         point = {n: cands[0][n] for n in spec.names} if cands else None
         name = "best_candidate.png"
     if point is not None:

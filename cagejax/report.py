@@ -66,7 +66,7 @@ def softness_curve(out: str, ds, scene) -> str | None:
         return None
     from .plot import feasible_interval
     other = dims[0] if dims[1] == soft else dims[1]
-    ax = feasible_interval(ds, other, soft, title=f"{scene.name}: feasible {other} against {soft}")
+    ax = feasible_interval(ds, other, soft, title=f"{scene.name}\nfeasible {other} against {soft}")
     ax.figure.tight_layout()
     return save_figure(ax.figure, os.path.join(out, "softness.png"))
 

@@ -146,3 +146,19 @@ def load(path: str):
         raise StoreError(f"{path}: written by an older cagejax (no {', '.join(missing)}); run the sweep again "
                          "with --overwrite")
     return scene, spec, store
+
+
+def read_summary(path: str) -> dict:
+    """``summary.json`` of a results directory; a :class:`StoreError` if the sweep is not finished."""
+    f = os.path.join(path, "summary.json")
+    if not os.path.exists(f):
+        raise StoreError(f"{path}: the sweep is not finished (no summary.json); run cagejax sweep again")
+    with open(f, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def update_summary(path: str, key: str, value) -> None:
+    """Set ``key`` in a finished sweep's ``summary.json`` (atomically; the other entries are kept)."""
+    summary = read_summary(path)
+    summary[key] = value
+    atomic_write(os.path.join(path, "summary.json"), json.dumps(summary, indent=2))
