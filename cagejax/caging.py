@@ -257,8 +257,7 @@ def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int) -> 
 
 def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, which: np.ndarray) -> np.ndarray:
     centres = grid.centres(np.stack(np.unravel_index(flat_idx, grid.shape), -1))
-    raw = _cl.evaluate(geom, centres, which)
-    return _cl.bounds(geom, raw, centres, grid.half_widths(), grid.motion_bound(geom.radius), which)
+    return _cl.evaluate(geom, centres, which, cells=(grid.half_widths(), grid.motion_bound(geom.radius)))
 
 
 def _crop(region, grid: Grid, multiple: int = 8):

@@ -180,14 +180,19 @@ def _sharding(chunk: int):
     return (jax.sharding.NamedSharding(mesh, P("configs", None)), jax.sharding.NamedSharding(mesh, P("configs")))
 
 
-def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
+def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None,
+             cells: tuple[np.ndarray, float] | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at ``configs[N, d]`` against hands ``which[N]`` (default: hand
-    0), in fixed chunks (the last one padded). With several local devices (GPUs, or CPU host devices
-    via ``XLA_FLAGS=--xla_force_host_platform_device_count=N``) each chunk's configuration axis is
-    sharded over them (:func:`_sharding`)."""
+    0), in fixed chunks (the last one padded). With ``cells = (half_widths, delta)`` the configurations
+    are cell centres and the result is their certified :func:`bounds` instead, computed on the device
+    in the same pass. With several local devices (GPUs, or CPU host devices via
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``) each chunk's configuration axis is sharded
+    over them (:func:`_sharding`)."""
     n = len(configs)
     which = np.zeros(n, np.int32) if which is None else np.asarray(which, np.int32)
     chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
+    if cells is not None:
+        extra = _bound_args(geom, cells[0], cells[1])
     pending = []                      # dispatch every chunk before reading any back (async dispatch)
     for s in range(0, n, chunk):
         part, hand = configs[s:s + chunk], which[s:s + chunk]
@@ -199,33 +204,43 @@ def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = Non
         layout = _sharding(chunk)
         part, hand = (jax.device_put(part, layout[0]), jax.device_put(hand, layout[1])) if layout \
             else (jnp.asarray(part), jnp.asarray(hand))
-        pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose, part, hand))
+        raw = raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose, part, hand)
+        pending.append(raw if cells is None else _bounds(raw, part, hand, *extra))
     out = np.concatenate([np.asarray(r) for r in pending], 1)[:, :n] if pending else np.empty((N_RAW, 0), np.float32)
     return out
 
 
-def _box_distance(lo: np.ndarray, hi: np.ndarray, bbox: np.ndarray) -> np.ndarray:
-    """Distance between translation boxes ``[lo, hi]`` (``[N, 2]``) and axis-aligned boxes
-    ``bbox[N, 2, 2]``."""
-    gap = np.maximum(np.maximum(bbox[:, 0] - hi, lo - bbox[:, 1]), 0.0)
-    return np.linalg.norm(gap, axis=-1)
+def _bound_args(geom: Geometry, half_widths, delta):
+    return (jnp.asarray(np.asarray(half_widths)[:2], jnp.float32), jnp.float32(delta),
+            jnp.float32(0.5 * geom.spacing), jnp.float32(geom.radius),
+            jnp.asarray(geom.bbox_rigid, jnp.float32), jnp.asarray(geom.bbox_all, jnp.float32))
+
+
+@jax.jit
+def _bounds(raw, centres, which, hw, delta, h2, radius, bbox_rigid, bbox_all):
+    """``[6, C]`` lower, nominal, upper clearance (rigid, then rigid ∪ soft) from the raw terms
+    (float32 throughout: ``EPS`` covers its rounding)."""
+    t = centres[:, :2]
+    res = []
+    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid[which]),
+                                (raw[3], raw[4], raw[5], bbox_all[which])):
+        lower = jnp.minimum(obj - h2, out) - delta - EPS
+        gap = jnp.maximum(jnp.maximum(bbox[:, 0] - (t + hw), (t - hw) - bbox[:, 1]), 0.0)
+        far = jnp.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2)          # distance of the cell's box to the parts' box
+        lower = jnp.maximum(lower, far - radius - EPS)
+        upper = jnp.minimum(obj, inn) + delta + EPS
+        nominal = jnp.clip(jnp.minimum(obj, out), lower, upper)
+        res += [lower, nominal, upper]
+    return jnp.stack(res)
 
 
 def bounds(geom: Geometry, raw: np.ndarray, centres: np.ndarray, half_widths: np.ndarray,
            delta: float, which: np.ndarray | None = None) -> np.ndarray:
     """``[6, N]``: lower, nominal, upper clearance for rigid parts, then for rigid ∪ soft parts, of the
     cells with ``centres[N, d]``, ``half_widths[d]`` and motion bound ``delta`` (0 for a point),
-    against hands ``which[N]`` (default: hand 0)."""
-    which = np.zeros(len(centres), np.int64) if which is None else np.asarray(which)
-    h2 = 0.5 * geom.spacing
-    t = centres[:, :2]
-    hw = half_widths[:2]
-    res = []
-    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], geom.bbox_rigid[which]),
-                                (raw[3], raw[4], raw[5], geom.bbox_all[which])):
-        lower = np.minimum(obj - h2, out) - delta - EPS
-        lower = np.maximum(lower, _box_distance(t - hw, t + hw, bbox) - geom.radius - EPS)
-        upper = np.minimum(obj, inn) + delta + EPS
-        nominal = np.clip(np.minimum(obj, out), lower, upper)
-        res += [lower, nominal, upper]
-    return np.stack(res).astype(np.float32)
+    against hands ``which[N]`` (default: hand 0). In addition to the certificate of the module
+    docstring, every cell whose translation box is farther than ρ from the parts' bounding box is
+    free."""
+    which = np.zeros(len(centres), np.int32) if which is None else np.asarray(which, np.int32)
+    return np.asarray(_bounds(jnp.asarray(raw, jnp.float32), jnp.asarray(centres, jnp.float32), jnp.asarray(which),
+                              *_bound_args(geom, half_widths, delta)))
