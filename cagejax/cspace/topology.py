@@ -139,14 +139,18 @@ def widest_path(c, fill, seed, goal, periodic: tuple[bool, ...]):
         if not front.any():
             return None, -np.inf
         dist[front] = k
-    end = tuple(np.argwhere(front & target)[0])
-    path = [np.array(end)]
-    cur = np.zeros(fill.shape, bool)
-    cur[end] = True
-    for k in range(dist[end] - 1, -1, -1):   # walk back along decreasing distance
-        nxt = _neighbours(cur, periodic) & (dist == k)
-        i = np.argwhere(nxt)[0]
-        cur = np.zeros(fill.shape, bool)
-        cur[tuple(i)] = True
-        path.append(i)
+    cur = np.argwhere(front & target)[0]
+    path = [cur]
+    for k in range(dist[tuple(cur)] - 1, -1, -1):   # walk back along decreasing distance
+        for axis, step in ((a, d) for a in range(fill.ndim) for d in (-1, 1)):
+            nb = cur.copy()
+            nb[axis] += step
+            if periodic[axis]:
+                nb[axis] %= fill.shape[axis]
+            elif not 0 <= nb[axis] < fill.shape[axis]:
+                continue
+            if dist[tuple(nb)] == k:
+                cur = nb
+                break
+        path.append(cur)
     return np.array(path[::-1]), value
