@@ -2,7 +2,8 @@
 
 - ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]`` — one configuration;
 - ``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet] [--chunk N] [--distributed]`` — the
-  results store, ``summary.json``, ``candidates.csv`` and ``feasible_region.png``;
+  results store, ``summary.json``, ``candidates.csv``, ``feasible_region.png`` (and ``softness.png`` for a
+  sweep over the soft thickness and one other axis);
 - ``cagejax plot DIR [--point NAME=VALUE ...]`` — the pictures of a finished sweep directory again, and
   one configuration's C-space picture (default: the most robust candidate);
 - ``cagejax verify DIR|CONFIG [--backend mjx|mujoco]`` — physics verification of a finished sweep's
@@ -28,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 
@@ -56,12 +56,11 @@ def _fmt_len(v):
 
 
 def _fmt_tolerance(res) -> str:
+    from .report import rotation_text
     if res.pose_tolerance_translation is None:
         return "—"
-    rot = res.pose_tolerance_rotation
-    turn = "any rotation" if rot >= math.pi else f"{math.degrees(rot):.1f}°"
-    return (f"{res.pose_tolerance_translation * 1e3:.2f} mm, {turn}, ball {res.pose_tolerance_ball * 1e3:.2f} mm "
-            "in (x, y, ρθ)  (certified lower bounds)")
+    return (f"{res.pose_tolerance_translation * 1e3:.2f} mm, {rotation_text(res.pose_tolerance_rotation)}, ball "
+            f"{res.pose_tolerance_ball * 1e3:.2f} mm in (x, y, ρθ)  (certified lower bounds)")
 
 
 def _summary(scene, res) -> str:
@@ -175,6 +174,7 @@ def _do_sweep(args):
     summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
     store.write_summary(summary)
     report.feasible_region(out, ds, scene.name)
+    report.softness_curve(out, ds, scene)
     counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
     print(f"{scene.name}: {spec.size} points ({counts}) in {elapsed:.1f} s -> {out}")
     if summary.get("grasp_interval"):
@@ -254,10 +254,8 @@ def _cmd_run(args) -> int:
             if softness.bracket:
                 print(f"  thinnest {softness.parameter} that grasps: {softness.bracket[0] * 1e3:.2f}"
                       f"-{softness.bracket[1] * 1e3:.2f} mm")
-    from .store import load
-    plot = report.softness_curve(out, load(out)[2].dataset(), scene) is not None
     verification = None if args.no_verify else _do_verify(args, scene, spec, out, rows)
-    path = report.write(out, scene, spec, summary, rows, best, verification, softness, plot, refined)
+    path = report.write(out, scene, spec, summary, rows, best, verification, softness, refined)
     print(f"  report: {path}")
     return 0
 
@@ -372,6 +370,7 @@ def _cmd_plot(args) -> int:
     scene, spec, store = load(args.dir)
     ds = store.dataset()
     files = [report.feasible_region(args.dir, ds, scene.name)]
+    files += [f for f in [report.softness_curve(args.dir, ds, scene)] if f]
     if args.point:
         point = _parse_point(args.point, spec, args.dir)
         point = {n: point.get(n, float(ds[n].values[len(ds[n]) // 2])) for n in spec.names}

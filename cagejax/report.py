@@ -71,16 +71,19 @@ def softness_curve(out: str, ds, scene) -> str | None:
     return save_figure(ax.figure, os.path.join(out, "softness.png"))
 
 
+def rotation_text(rot: float) -> str:
+    """A rotation tolerance for people: π reads "any rotation"."""
+    return "any rotation" if rot >= math.pi else f"{math.degrees(rot):.1f}° ({rot:.3g} rad)"
+
+
 def _robustness(best, softness, softness_plot: bool) -> list[str]:
     point, res = best
     lines = ["## Robustness", ""]
     if res.pose_tolerance_translation is not None:
-        rot = res.pose_tolerance_rotation
-        turn = "any rotation" if rot >= math.pi else f"{math.degrees(rot):.1f}° ({rot:.3g} rad)"
-        lines += ["Pose-error tolerance of the most robust grasp (certified lower bounds: the hand closing on an "
+        lines += ["Pose-error tolerance of this grasp (certified lower bounds: the hand closing on an "
                   "object mis-placed by this much still cages and grasps it):", "",
                   f"- translation: {res.pose_tolerance_translation * 1e3:.2f} mm",
-                  f"- rotation: {turn}",
+                  f"- rotation: {rotation_text(res.pose_tolerance_rotation)}",
                   f"- combined, in (x, y, ρθ): {res.pose_tolerance_ball * 1e3:.2f} mm", ""]
     if softness is not None:
         if softness.thickness is None:
@@ -106,13 +109,12 @@ def _refinement(res) -> list[str]:
 
 
 def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, verification: dict | None = None,
-          softness=None, softness_plot: bool = False, refined=None) -> str:
-    """``report.md``: what was swept and found, the feasible-region picture, the candidates, the most
-    robust (or refined: ``refined``, a :class:`cagejax.refine.RefineResult`) grasp (``best = (point,
-    result)`` re-checked on its own grid) with its robustness (pose
-    tolerances; ``softness``: a :class:`cagejax.robustness.SoftThickness`; ``softness_plot``:
-    softness.png exists) and, when given, the physics verification (``verification``: the
-    ``verification`` entry of summary.json)."""
+          softness=None, refined=None) -> str:
+    """``report.md``: what was swept and found, the feasible-region picture, the candidates, the
+    refinement (``refined``: a :class:`cagejax.refine.RefineResult`), the chosen grasp (``best =
+    (point, result)``, re-checked on its own grid) with its robustness (pose tolerances; ``softness``:
+    a :class:`cagejax.robustness.SoftThickness`; softness.png if the sweep drew it) and, when given,
+    the physics verification (``verification``: the ``verification`` entry of summary.json)."""
     lines = [f"# {scene.name}", ""]
     if scene.config and scene.config.get("description"):
         lines += [scene.config["description"], ""]
@@ -136,7 +138,7 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
                   f"{res.escape_clearance * 1e3:+.2f} mm (the least penetration of the rigid parts an escape "
                   f"needs; the orange path), deformation depth {depth * 1e3:.2f} mm.", "",
                   "![most robust grasp](best_candidate.png)", ""]
-        lines += _robustness(best, softness, softness_plot)
+        lines += _robustness(best, softness, os.path.exists(os.path.join(out, "softness.png")))
     if verification is None:
         lines += ["Physics verification was not run.", ""]
     else:

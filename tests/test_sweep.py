@@ -51,8 +51,8 @@ def test_two_parameter_sweep_store_and_dataset(tmp_path, monkeypatch, capsys):
     out = tmp_path / "run"
     assert cli.main(["sweep", path, "--out", str(out), "--quiet"]) == 0
     assert "6 points" in capsys.readouterr().out
-    for f in ("config.yaml", "store.json", "summary.json", "feasible_region.png"):
-        assert (out / f).exists()
+    for f in ("config.yaml", "store.json", "summary.json", "feasible_region.png", "softness.png"):
+        assert (out / f).exists(), f                   # width x pad_thickness: the softness curve too
     scene, spec, data = load_sweep(path)
     ds = SweepStore(str(out), spec, 8).dataset()
     assert ds["verdict"].dims == ("width", "pad_thickness") and ds["verdict"].shape == (3, 2)
