@@ -191,8 +191,8 @@ def jaxpr_flops(jaxpr, mult: int = 1) -> tuple[int, int]:
 def hand_count_per_config(geom) -> int:
     """The documented hand count of ``_hand_min_over_samples`` per configuration (see the constants)."""
     m = int(geom.samples.shape[0])
-    nb = int(geom.rigid.boxes.shape[-2] + geom.soft.boxes.shape[-2])
-    nd = int(geom.rigid.discs.shape[-2] + geom.soft.discs.shape[-2])
+    nb = int(geom.rigid[0].boxes.shape[-2] + geom.soft[0].boxes.shape[-2])
+    nd = int(geom.rigid[0].discs.shape[-2] + geom.soft[0].discs.shape[-2])
     return m * (FLOPS_PER_SAMPLE + FLOPS_PER_BOX * nb + FLOPS_PER_DISC * nd)
 
 
@@ -216,7 +216,7 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
     rng = np.random.default_rng(0)
     lo, hi = np.asarray(grid.lower), np.asarray(grid.upper)
     configs = jnp.asarray(lo + rng.random((n, grid.ndim)) * (hi - lo), jnp.float32)
-    args = (geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose, configs, jnp.zeros(n, jnp.int32))
+    args = (geom.shape, geom.rigid[0], geom.soft[0], geom.samples, geom.hand_pose, configs)
     cl.raw_clearance(*args).block_until_ready()        # compiled already by the check, unless h differs
     best, med = _best_and_median(lambda: cl.raw_clearance(*args).block_until_ready(), reps)
     import jax
@@ -225,8 +225,8 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
     fl, ev, hand = total / n, sdf_evals_per_config(geom), hand_count_per_config(geom)
     return {
         "chunk": n, "samples": int(geom.samples.shape[0]),
-        "rigid_parts": [int(geom.rigid.boxes.shape[-2]), int(geom.rigid.discs.shape[-2])],
-        "soft_parts": [int(geom.soft.boxes.shape[-2]), int(geom.soft.discs.shape[-2])],
+        "rigid_parts": [int(geom.rigid[0].boxes.shape[-2]), int(geom.rigid[0].discs.shape[-2])],
+        "soft_parts": [int(geom.soft[0].boxes.shape[-2]), int(geom.soft[0].discs.shape[-2])],
         "flops_per_config": fl, "flops_per_config_hand_count": hand, "while_loops_in_kernel": whiles,
         "sdf_evals_per_config": ev,
         "time_s": best, "time_s_median": med,

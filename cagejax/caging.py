@@ -26,7 +26,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import jax
@@ -36,7 +38,7 @@ import numpy as np
 from .cspace import clearance as _cl
 from .cspace.grid import Grid, children, upsample
 from .cspace.topology import bottleneck_fill, widest_path
-from .geometry import sampling, sdf as _sdf
+from .geometry import Parts, sampling, sdf as _sdf
 from .hands.base import Hand
 from .shapes.base import Shape
 
@@ -130,6 +132,24 @@ class CageResult:
         return d
 
 
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _each(fn, items) -> list:
+    """``[fn(x) for x in items]``, the items concurrently on the host's cores. A batch's per-scene
+    work (flood fills, host bookkeeping) is independent between scenes, and XLA:CPU runs each small
+    fill step on one core, so two scenes' fills on two threads take about 0.6× the time (measured).
+    The results do not depend on the order: each call touches only its own scene's arrays."""
+    global _POOL
+    items = list(items)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    if min(len(items), cores) < 2:
+        return [fn(x) for x in items]
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=cores, thread_name_prefix="cagejax")
+    return list(_POOL.map(fn, items))
+
+
 def _and3(a, b):
     if a is False or b is False:
         return False
@@ -176,10 +196,18 @@ def _union_box(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([np.minimum(a[0], b[0]), np.maximum(a[1], b[1])])
 
 
+@jax.jit
+def hand_parts(hand: Hand) -> tuple:
+    """``(rigid_parts, soft_parts)`` of a hand in one compiled call (building them op by op costs
+    milliseconds per hand: a sweep builds thousands)."""
+    return hand.rigid_parts(), hand.soft_parts()
+
+
 def hand_bounds(scene: Scene) -> np.ndarray:
     """World bounding box ``[[xmin, ymin], [xmax, ymax]]`` of a scene's rigid and soft parts."""
-    rigid, soft = scene.hand.rigid_parts().bounds(scene.hand_pose), scene.hand.soft_parts()
-    return _union_box(rigid, soft.bounds(scene.hand_pose)) if bool(np.any(np.asarray(soft.active()))) else rigid
+    rigid, soft = hand_parts(scene.hand)
+    box = rigid.bounds(scene.hand_pose)
+    return _union_box(box, soft.bounds(scene.hand_pose)) if bool(np.any(np.asarray(soft.active()))) else box
 
 
 def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Prepared:
@@ -189,8 +217,7 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
     _same_structure(scenes)
     s0 = scenes[0]
     hp = jnp.asarray(s0.hand_pose, jnp.float32)
-    rigids = [s.hand.rigid_parts() for s in scenes]
-    softs = [s.hand.soft_parts() for s in scenes]
+    rigids, softs = zip(*(hand_parts(s.hand) for s in scenes))
     bb_r = np.stack([r.bounds(s0.hand_pose) for r in rigids])
     bb_all = np.stack([hand_bounds(s) for s in scenes])
     own = np.stack([bb_all[:, 0].min(0), bb_all[:, 1].max(0)])
@@ -222,9 +249,16 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
     target = Grid(tuple(lower), tuple(upper), tuple(shape), (False, False) + ((True,) if period else ()))
     q = target.wrap(np.stack(q, -1))
     h = s0.grid.sample_spacing or target.motion_bound(rho)
-    stack = lambda parts: jax.tree.map(lambda *xs: jnp.stack(xs), *parts)  # noqa: E731
-    geom = _cl.Geometry(s0.shape, stack(rigids), stack(softs), hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
+    geom = _cl.Geometry(s0.shape, _present(rigids), _present(softs), hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
     return _Prepared(geom, target, q, period)
+
+
+def _present(parts: tuple[Parts, ...]) -> tuple[Parts, ...]:
+    """The hands' parts without the primitives that no hand of the batch has (a pad of thickness 0):
+    the kernel evaluates every primitive it is given, so this is less work for the same clearance."""
+    kb = np.any([np.asarray(p.box_active) for p in parts], 0)
+    kd = np.any([np.asarray(p.disc_active) for p in parts], 0)
+    return tuple(Parts(p.boxes[kb], p.box_active[kb], p.discs[kd], p.disc_active[kd]) for p in parts)
 
 
 def prepare(scene: Scene) -> _Prepared:
@@ -234,7 +268,7 @@ def prepare(scene: Scene) -> _Prepared:
 
 
 def _samples(shape: Shape, spacing: float) -> jnp.ndarray:
-    return jnp.asarray(sampling.pad_to_multiple(shape.boundary_samples(spacing)), jnp.float32)
+    return jnp.asarray(sampling.pad_to_multiple(shape.boundary_samples(spacing), _cl._BLOCK), jnp.float32)
 
 
 def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int) -> list:
@@ -485,7 +519,6 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
 
     def finish(b, fb, k_over_b, k_under_b, caged_b, soft_b, grid, refinements, per_level):
         """Measures from the nominal fill at this scene's finest level, and its result."""
-        t0 = time.perf_counter()
         outer = grid.outer_ring()
         seed = grid.cells_containing(q[b])
         # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
@@ -512,7 +545,6 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
             float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None,
             float(-np.max(fb[4][k_nom])) if enclosed else None,
             list(grid.shape), {}, common(b, grid, refinements, per_level), cs, *tol)
-        timing["topology"] += time.perf_counter() - t0
 
     # the scenes still being refined ("live"), as rows of the arrays below
     live = [b for b in range(n) if results[b] is None]
@@ -531,18 +563,19 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
     per_level = []
     while live:
         t0 = time.perf_counter()
-        for i, b in enumerate(live):
-            caged[i], soft[i], k_over[i], k_under[i] = _analyse(
-                fields[i], grid, q[b], interference[b], k_under[i], region[i], stats[b])
+        analysed = _each(lambda i: _analyse(fields[i], grid, q[live[i]], interference[live[i]], k_under[i],
+                                            region[i], stats[live[i]]), range(len(live)))
+        for i, row in enumerate(analysed):
+            caged[i], soft[i], k_over[i], k_under[i] = row
         timing["topology"] += time.perf_counter() - t0
         if level >= spec.coarse_levels:                 # at or beyond the target resolution
             last = refinements >= spec.max_refinements or grid.refined().size > spec.max_cells
-            keep = []
-            for i, b in enumerate(live):
-                if last or verdict_of(interference[b], caged[i], soft[i]) != "unknown":
-                    finish(b, fields[i], k_over[i], k_under[i], caged[i], soft[i], grid, refinements, per_level)
-                else:
-                    keep.append(i)
+            done = {i for i, b in enumerate(live) if last or verdict_of(interference[b], caged[i], soft[i]) != "unknown"}
+            t0 = time.perf_counter()
+            _each(lambda i: finish(live[i], fields[i], k_over[i], k_under[i], caged[i], soft[i], grid, refinements,
+                                   per_level), sorted(done))
+            timing["topology"] += time.perf_counter() - t0
+            keep = [i for i in range(len(live)) if i not in done]
             if not keep:
                 break
             live = [live[i] for i in keep]

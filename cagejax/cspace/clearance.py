@@ -46,15 +46,9 @@ _FAR = 1e6            # where inactive parts are moved (m)
 _BLOCK = 16           # boundary samples per scan step (sample counts are padded to a multiple of 64)
 
 
-def _lanes(a):
-    """Move a per-configuration axis to the back: ``[C, n, k] -> [n, k, C]``; an unbatched ``[n, k]``
-    becomes ``[n, k, 1]``. Then ``a[i, j]`` broadcasts against arrays over configurations."""
-    return jnp.moveaxis(a, 0, -1) if a.ndim == 3 else a[..., None]
-
-
 def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     """``[min_{p ∈ samples} sdf_parts(T p) for parts in part_sets]`` for poses ``cos, sin, tx, ty``
-    (each ``[C]``); each part set is one hand's parts or one per configuration (leading axis ``C``).
+    (each ``[C]``) against one hand's part sets.
 
     One ``lax.scan`` over blocks of ``_BLOCK`` samples serves every part set and carries elementwise
     minima over the configurations: for boxes the least squared outside distance and the deepest
@@ -64,8 +58,8 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     reductions are an order of magnitude slower, and blocks make larger fusions than single samples
     (1.5x faster, measured)."""
     far_box, far_disc = jnp.array([_FAR, _FAR, 0.0, 0.0]), jnp.array([_FAR, _FAR, 0.0])
-    boxes = [_lanes(jnp.where(p.box_active[..., None], p.boxes, far_box)) for p in part_sets]
-    discs = [_lanes(jnp.where(p.disc_active[..., None], p.discs, far_disc)) for p in part_sets]
+    boxes = [jnp.where(p.box_active[..., None], p.boxes, far_box)[..., None] for p in part_sets]
+    discs = [jnp.where(p.disc_active[..., None], p.discs, far_disc)[..., None] for p in part_sets]
     n = c.shape[0]
 
     def body(carry, blk):                                  # blk: [K, 2] samples
@@ -103,14 +97,13 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
 def _object_terms(shape, parts: Parts, c, s, tx, ty):
     """``out`` and ``in`` (``[C]`` each): per part, the max / min of the object's SDF over the part's
     reference points, then the min over active parts."""
-    refs = parts.reference_points()                      # [(C,) P, 4, 2]
-    lanes = (lambda a: jnp.moveaxis(a, 0, -1)) if refs.ndim == 4 else (lambda a: a[..., None])
-    rx, ry = lanes(refs[..., 0]) - tx, lanes(refs[..., 1]) - ty      # [P, 4, C]
+    refs = parts.reference_points()                      # [P, 4, 2]
+    rx, ry = refs[..., 0, None] - tx, refs[..., 1, None] - ty        # [P, 4, C]
     d = shape.sdf_xy(c * rx + s * ry, -s * rx + c * ry)   # [P, 4, C]
     hi, lo = d[:, 0], d[:, 0]
     for j in range(1, d.shape[1]):
         hi, lo = jnp.maximum(hi, d[:, j]), jnp.minimum(lo, d[:, j])
-    act = lanes(parts.active())                          # [P, C] or [P, 1]
+    act = parts.active()[:, None]                        # [P, 1]
     hi, lo = jnp.where(act, hi, jnp.inf), jnp.where(act, lo, jnp.inf)
     out, inn = jnp.full(c.shape, jnp.inf), jnp.full(c.shape, jnp.inf)
     for k in range(d.shape[0]):
@@ -119,16 +112,11 @@ def _object_terms(shape, parts: Parts, c, s, tx, ty):
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs, which):
+def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at world configurations
     ``configs[C, d]`` (``d = 2``: x, y with θ = 0; ``d = 3``: x, y, θ) of the object, with the hand
-    placed at ``hand_pose = [x, y, φ]``. ``rigid`` and ``soft`` hold the parts of ``H`` hands (leading
-    axis ``H``, hand frame); configuration ``i`` is tested against hand ``which[i]``. Pure and
+    placed at ``hand_pose = [x, y, φ]``; ``rigid`` and ``soft``: one hand's parts (hand frame). Pure and
     traceable."""
-    if rigid.boxes.shape[0] == 1:          # one hand: its parts broadcast (the fast path)
-        rigid, soft = jax.tree.map(lambda a: a[0], (rigid, soft))
-    else:
-        rigid, soft = jax.tree.map(lambda a: a[which], (rigid, soft))
     q = configs.T
     theta = q[2] if q.shape[0] == 3 else jnp.zeros_like(q[0])
     cp, sp = jnp.cos(hand_pose[2]), jnp.sin(hand_pose[2])
@@ -146,10 +134,10 @@ def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs,
 @dataclasses.dataclass(frozen=True)
 class Geometry:
     """Everything the clearance needs for ``H`` hand configurations sharing one object and one hand
-    placement (parts in the hand frame, stacked along a leading axis of size ``H``)."""
+    placement (parts in the hand frame, one :class:`Parts` per hand, all of the same sizes)."""
     shape: object
-    rigid: Parts
-    soft: Parts
+    rigid: tuple[Parts, ...]
+    soft: tuple[Parts, ...]
     hand_pose: jnp.ndarray        # [3] hand placement in the world
     samples: jnp.ndarray          # [M, 2] object boundary samples (object frame), padded
     spacing: float                # h (m)
@@ -162,7 +150,7 @@ def sdf_evaluations_per_config(geom: Geometry) -> int:
     """Point-SDF evaluations of one configuration: every boundary sample against every part (rigid
     and soft, inactive ones included: they are evaluated too), plus 4 reference points per part
     against the object."""
-    n_parts = geom.rigid.count + geom.soft.count
+    n_parts = geom.rigid[0].count + geom.soft[0].count
     return int(geom.samples.shape[0]) * n_parts + 4 * n_parts
 
 
@@ -176,56 +164,66 @@ def _sharding(chunk: int):
     if n == 1:
         return None
     mesh = jax.sharding.Mesh(np.array(devices[:n]), ("configs",))
-    P = jax.sharding.PartitionSpec
-    return (jax.sharding.NamedSharding(mesh, P("configs", None)), jax.sharding.NamedSharding(mesh, P("configs")))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("configs", None))
 
 
 def evaluate(geom: Geometry, configs: np.ndarray, which: np.ndarray | None = None,
              cells: tuple[np.ndarray, float] | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at ``configs[N, d]`` against hands ``which[N]`` (default: hand
-    0), in fixed chunks (the last one padded). With ``cells = (half_widths, delta)`` the configurations
-    are cell centres and the result is their certified :func:`bounds` instead, computed on the device
-    in the same pass. With several local devices (GPUs, or CPU host devices via
+    0), in fixed chunks (the last one of each hand padded). Each chunk holds one hand's
+    configurations, so its parts broadcast (parts gathered per configuration cost 1.5x the kernel
+    time, measured). With ``cells = (half_widths, delta)`` the configurations are cell centres and the
+    result is their certified :func:`bounds` instead, computed on the device in the same pass. With
+    several local devices (GPUs, or CPU host devices via
     ``XLA_FLAGS=--xla_force_host_platform_device_count=N``) each chunk's configuration axis is sharded
     over them (:func:`_sharding`)."""
     n = len(configs)
     which = np.zeros(n, np.int32) if which is None else np.asarray(which, np.int32)
-    chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
-    if cells is not None:
-        extra = _bound_args(geom, cells[0], cells[1])
+    hands = np.unique(which)
     pending = []                      # dispatch every chunk before reading any back (async dispatch)
-    for s in range(0, n, chunk):
-        part, hand = configs[s:s + chunk], which[s:s + chunk]
-        pad = chunk - len(part)
-        if pad:
-            part = np.concatenate([part, np.repeat(part[-1:], pad, 0)], 0)
-            hand = np.concatenate([hand, np.repeat(hand[-1:], pad, 0)], 0)
-        part, hand = np.asarray(part, np.float32), np.asarray(hand, np.int32)
-        layout = _sharding(chunk)
-        part, hand = (jax.device_put(part, layout[0]), jax.device_put(hand, layout[1])) if layout \
-            else (jnp.asarray(part), jnp.asarray(hand))
-        raw = raw_clearance(geom.shape, geom.rigid, geom.soft, geom.samples, geom.hand_pose, part, hand)
-        pending.append(raw if cells is None else _bounds(raw, part, hand, *extra))
-    out = np.concatenate([np.asarray(r) for r in pending], 1)[:, :n] if pending else np.empty((N_RAW, 0), np.float32)
+    for h in hands:
+        sel = np.nonzero(which == h)[0] if len(hands) > 1 else slice(None)
+        pending.append((sel, _dispatch(geom, int(h), configs[sel], cells)))
+    out = np.empty((N_RAW, n), np.float32)
+    for sel, (count, chunks) in pending:
+        out[:, sel] = np.concatenate([np.asarray(r) for r in chunks], 1)[:, :count]
     return out
 
 
-def _bound_args(geom: Geometry, half_widths, delta):
+def _dispatch(geom: Geometry, hand: int, configs: np.ndarray, cells) -> tuple[int, list]:
+    """Start the kernel (and the bounds) on hand ``hand``'s configurations, chunk by chunk."""
+    n = len(configs)
+    chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
+    layout = _sharding(chunk)
+    if cells is not None:
+        extra = _bound_args(geom, hand, cells[0], cells[1])
+    pending = []
+    for s in range(0, n, chunk):
+        part = configs[s:s + chunk]
+        if len(part) < chunk:
+            part = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), 0)], 0)
+        part = np.asarray(part, np.float32)
+        part = jax.device_put(part, layout) if layout else jnp.asarray(part)
+        raw = raw_clearance(geom.shape, geom.rigid[hand], geom.soft[hand], geom.samples, geom.hand_pose, part)
+        pending.append(raw if cells is None else _bounds(raw, part, *extra))
+    return n, pending
+
+
+def _bound_args(geom: Geometry, hand: int, half_widths, delta):
     return (jnp.asarray(np.asarray(half_widths)[:2], jnp.float32), jnp.float32(delta),
             jnp.float32(0.5 * geom.spacing), jnp.float32(geom.radius),
-            jnp.asarray(geom.bbox_rigid, jnp.float32), jnp.asarray(geom.bbox_all, jnp.float32))
+            jnp.asarray(geom.bbox_rigid[hand], jnp.float32), jnp.asarray(geom.bbox_all[hand], jnp.float32))
 
 
 @jax.jit
-def _bounds(raw, centres, which, hw, delta, h2, radius, bbox_rigid, bbox_all):
+def _bounds(raw, centres, hw, delta, h2, radius, bbox_rigid, bbox_all):
     """``[6, C]`` lower, nominal, upper clearance (rigid, then rigid ∪ soft) from the raw terms
     (float32 throughout: ``EPS`` covers its rounding)."""
     t = centres[:, :2]
     res = []
-    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid[which]),
-                                (raw[3], raw[4], raw[5], bbox_all[which])):
+    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid), (raw[3], raw[4], raw[5], bbox_all)):
         lower = jnp.minimum(obj - h2, out) - delta - EPS
-        gap = jnp.maximum(jnp.maximum(bbox[:, 0] - (t + hw), (t - hw) - bbox[:, 1]), 0.0)
+        gap = jnp.maximum(jnp.maximum(bbox[0] - (t + hw), (t - hw) - bbox[1]), 0.0)
         far = jnp.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2)          # distance of the cell's box to the parts' box
         lower = jnp.maximum(lower, far - radius - EPS)
         upper = jnp.minimum(obj, inn) + delta + EPS
@@ -242,5 +240,9 @@ def bounds(geom: Geometry, raw: np.ndarray, centres: np.ndarray, half_widths: np
     docstring, every cell whose translation box is farther than ρ from the parts' bounding box is
     free."""
     which = np.zeros(len(centres), np.int32) if which is None else np.asarray(which, np.int32)
-    return np.asarray(_bounds(jnp.asarray(raw, jnp.float32), jnp.asarray(centres, jnp.float32), jnp.asarray(which),
-                              *_bound_args(geom, half_widths, delta)))
+    out = np.empty((N_RAW, len(centres)), np.float32)
+    for h in np.unique(which):
+        sel = which == h
+        out[:, sel] = np.asarray(_bounds(jnp.asarray(raw[:, sel], jnp.float32), jnp.asarray(centres[sel], jnp.float32),
+                                         *_bound_args(geom, int(h), half_widths, delta)))
+    return out

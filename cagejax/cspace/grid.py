@@ -111,9 +111,10 @@ class Grid:
 def upsample(a: np.ndarray, batch_axes: int = 0) -> np.ndarray:
     """Every cell's value copied to its ``2^d`` children (the first ``batch_axes`` axes are not grid
     axes: a batch of grids)."""
-    for ax in range(batch_axes, a.ndim):
-        a = np.repeat(a, 2, axis=ax)
-    return a
+    lead, grid = a.shape[:batch_axes], a.shape[batch_axes:]
+    spread = a.reshape(lead + tuple(x for n in grid for x in (n, 1)))
+    return np.broadcast_to(spread, lead + tuple(x for n in grid for x in (n, 2))).reshape(
+        lead + tuple(2 * n for n in grid))
 
 
 def children(grid: Grid, parents: np.ndarray) -> np.ndarray:

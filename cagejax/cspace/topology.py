@@ -11,7 +11,7 @@ the nominal clearance, the escape clearance; :func:`widest_path` extracts a path
 
 It iterates directional sweeps (forward and backward along every axis, periodic axes wrapping) until
 nothing changes — never a fixed number of passes, which would under-merge long corridors. Each sweep
-is a ``lax.scan`` over one axis of ``x = max(x, min(c, x_prev))``. ``stop`` lets a caller end early as
+is a loop over one axis of ``x = max(x, min(c, x_prev))`` (:func:`_axis_pass`). ``stop`` lets a caller end early as
 soon as the answer it needs is known (``fill > stop_above`` somewhere in ``stop``).
 
 The same code runs on boolean arrays (max = or, min = and, lowest = False): a plain flood fill of
@@ -28,12 +28,49 @@ import numpy as np
 from jax import lax
 
 
-def _sweep(w, c, axis: int, reverse: bool, periodic: bool):
-    """One directional sweep of ``x = max(x, min(c, x_prev))`` along ``axis``.
+def _rows_sweep(w, c, reverse: bool, periodic: bool):
+    """One directional sweep along the leading axis of 2-D arrays (contiguous rows), in place."""
+    n = w.shape[0]
 
-    Leading axes: an in-place ``fori_loop`` over slices. The last (contiguous) axis: a ``lax.scan``
-    over the transposed array, reversed natively. (Both are the fastest variants measured on
-    XLA:CPU; a periodic axis starts from the value at its other end.)"""
+    def body(k, w):
+        i = n - 1 - k if reverse else k
+        j = i + 1 if reverse else i - 1
+        j = j % n if periodic else j
+        prev = lax.dynamic_index_in_dim(w, j, 0, keepdims=False)
+        cur = lax.dynamic_index_in_dim(w, i, 0, keepdims=False)
+        ci = lax.dynamic_index_in_dim(c, i, 0, keepdims=False)
+        return lax.dynamic_update_index_in_dim(w, jnp.maximum(cur, jnp.minimum(ci, prev)), i, 0)
+    return lax.fori_loop(0 if periodic else 1, n, body, w)
+
+
+def _leading(a, axis: int):
+    """``a`` with ``axis`` moved to the front and the other axes flattened: ``[n_axis, rest]``."""
+    return jnp.moveaxis(a, axis, 0).reshape(a.shape[axis], -1)
+
+
+def _transposed(axis: int, w) -> bool:
+    """Whether the sweeps along ``axis`` run on the transposed layout of :func:`_leading`: measured
+    fastest on XLA:CPU for axis 0 (a free reshape, 2.5-3.5x) and for float arrays along every axis
+    (1.4-2x); boolean arrays transpose slowly and sweep their other axes in place."""
+    return axis == 0 or w.dtype != jnp.bool_
+
+
+def _axis_pass(w, c, c_lead, axis: int, periodic: bool):
+    """A forward and a backward sweep of ``x = max(x, min(c, x_prev))`` along ``axis`` (a periodic
+    axis starts from the value at its other end). ``c_lead``: ``_leading(c, axis)``, or None where
+    :func:`_transposed` is false: then leading axes run an in-place ``fori_loop`` over slices, and the
+    last (contiguous) axis a ``lax.scan`` over the transposed array."""
+    if c_lead is not None:
+        wt = _leading(w, axis)
+        wt = _rows_sweep(_rows_sweep(wt, c_lead, False, periodic), c_lead, True, periodic)
+        return jnp.moveaxis(wt.reshape((w.shape[axis],) + tuple(np.delete(w.shape, axis))), 0, axis)
+    for reverse in (False, True):
+        w = _sweep(w, c, axis, reverse, periodic)
+    return w
+
+
+def _sweep(w, c, axis: int, reverse: bool, periodic: bool):
+    """One directional sweep along ``axis`` on the array's own layout (see :func:`_axis_pass`)."""
     n = w.shape[axis]
     if axis < w.ndim - 1:
         def body(k, w):
@@ -79,11 +116,11 @@ def bottleneck_fill(c, start, stop, stop_above, periodic: tuple[bool, ...]):
     reached hold ``-inf``.
     """
     w0 = start
+    c_lead = [_leading(c, a) if _transposed(a, c) else None for a in range(c.ndim)]   # loop-invariant
 
     def one_pass(w):
         for axis, per in enumerate(periodic):
-            w = _sweep(w, c, axis, False, per)
-            w = _sweep(w, c, axis, True, per)
+            w = _axis_pass(w, c, c_lead[axis], axis, per)
         return w
 
     def done(w):
