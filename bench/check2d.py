@@ -60,6 +60,7 @@ TARGETS = {
 # times its output size, a ``scan`` body times its length), so it follows the code as it changes.
 # The hand count of ``_hand_min_over_samples`` it is checked against, per configuration:
 #   per sample, shared by all parts: wx = c·px − s·py + tx, wy = s·px + c·py + ty          -> 8
+#                   (+ 1 for |wx| where mirror pairs are evaluated once: clearance.mirror_pairs)
 #   per box and sample: qx = |wx − cx| − hx, qy likewise (6); ox, oy = max(q, 0) (2);
 #                       ox² + oy² (3); sq = min(sq, ·) (1); max(qx, qy) (1); ins = min(ins, ·) (1) -> 14
 #   per disc and sample: (wx − cx)² + (wy − cy)² (5); min (1)                                -> 6
@@ -191,9 +192,10 @@ def jaxpr_flops(jaxpr, mult: int = 1) -> tuple[int, int]:
 def hand_count_per_config(geom) -> int:
     """The documented hand count of ``_hand_min_over_samples`` per configuration (see the constants)."""
     m = int(geom.samples.shape[0])
-    nb = int(geom.rigid[0].boxes.shape[-2] + geom.soft[0].boxes.shape[-2])
-    nd = int(geom.rigid[0].discs.shape[-2] + geom.soft[0].discs.shape[-2])
-    return m * (FLOPS_PER_SAMPLE + FLOPS_PER_BOX * nb + FLOPS_PER_DISC * nd)
+    parts = [p for pair in geom.sampled[0] for p in pair]     # plain and mirrored, rigid and soft
+    nb, nd = sum(int(p.boxes.shape[-2]) for p in parts), sum(int(p.discs.shape[-2]) for p in parts)
+    mirrored = any(p.count for p in (geom.sampled[0][0][1], geom.sampled[0][1][1]))
+    return m * (FLOPS_PER_SAMPLE + mirrored + FLOPS_PER_BOX * nb + FLOPS_PER_DISC * nd)
 
 
 def sdf_evals_per_config(geom) -> int:
@@ -216,7 +218,7 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
     rng = np.random.default_rng(0)
     lo, hi = np.asarray(grid.lower), np.asarray(grid.upper)
     configs = jnp.asarray(lo + rng.random((n, grid.ndim)) * (hi - lo), jnp.float32)
-    args = (geom.shape, geom.rigid[0], geom.soft[0], geom.samples, geom.hand_pose, configs)
+    args = (geom.shape, geom.rigid[0], geom.soft[0], geom.sampled[0], geom.samples, geom.hand_pose, configs)
     cl.raw_clearance(*args).block_until_ready()        # compiled already by the check, unless h differs
     best, med = _best_and_median(lambda: cl.raw_clearance(*args).block_until_ready(), reps)
     import jax

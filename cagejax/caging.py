@@ -249,7 +249,9 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
     target = Grid(tuple(lower), tuple(upper), tuple(shape), (False, False) + ((True,) if period else ()))
     q = target.wrap(np.stack(q, -1))
     h = s0.grid.sample_spacing or target.motion_bound(rho)
-    geom = _cl.Geometry(s0.shape, _present(rigids), _present(softs), hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
+    rigids, softs = _present(rigids), _present(softs)
+    sampled = tuple((_cl.mirror_pairs(r), _cl.mirror_pairs(s)) for r, s in zip(rigids, softs))
+    geom = _cl.Geometry(s0.shape, rigids, softs, sampled, hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
     return _Prepared(geom, target, q, period)
 
 
@@ -479,9 +481,10 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
                ) -> list[CageResult]:
     """Certified checks of scenes that share the object, the hand family, the hand pose and the grid
     spec (hand parameters and object poses may differ): one shared grid, every level's cells of all
-    scenes evaluated in the same fixed-size chunks. Each result is what :func:`check` gives on that
-    scene's grid; ``timings`` are those of the whole batch (``stats['batch_size']``). ``envelope``:
-    a box the grid must cover as well (see :func:`prepare_many`)."""
+    scenes evaluated together (in fixed-size chunks of one hand each), the scenes' fills and measures
+    computed concurrently on the host's cores (:func:`_each`). Each result is what :func:`check`
+    gives on that scene's grid; ``timings`` are those of the whole batch (``stats['batch_size']``).
+    ``envelope``: a box the grid must cover as well (see :func:`prepare_many`)."""
     t_start = time.perf_counter()
     spec = scenes[0].grid
     prep = prepare_many(scenes, envelope)

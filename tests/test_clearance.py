@@ -451,3 +451,25 @@ def test_boundary_samples_and_circumradius(name):
     rho = shape.circumradius()
     assert np.max(np.linalg.norm(ref.points, axis=1)) <= rho + 1e-7
     assert np.max(np.linalg.norm(ref.boundary, axis=1)) >= rho - ref.boundary_spacing
+
+
+def test_mirror_pairs_give_the_clearance_of_every_part():
+    """The sample kernel evaluates a mirror pair once at (|x|, y): the gripper's fingers, tips and
+    pads pair up (the palm does not), and the raw terms equal those of every part evaluated plainly."""
+    import dataclasses
+    import jax
+    scene = Scene(shape=SHAPES["cross"].from_params({"size": 0.04, "thickness": 0.012}), pose=(0.0, 0.027, 0.3),
+                  hand=HANDS["parallel_gripper"].from_params({"width": 0.044, "palm_pad_thickness": 0.003}),
+                  grid=GridSpec(resolution=(32, 32, 16)), hand_pose=(0.01, -0.02, 0.4))
+    geom = prepare(scene).geom
+    (rigid_plain, rigid_mirrored), (soft_plain, soft_mirrored) = geom.sampled[0]
+    assert (rigid_plain.count, rigid_mirrored.count) == (1, 2)      # palm; fingers, tips
+    assert (soft_plain.count, soft_mirrored.count) == (1, 1)        # palm pad; finger pads
+    none = jax.tree.map(lambda a: a[:0], geom.rigid[0])
+    plain = dataclasses.replace(geom, sampled=(((geom.rigid[0], none), (geom.soft[0], none)),))
+    q = random_configs(np.random.default_rng(7), np.array([[-0.05, -0.05], [0.06, 0.08]]), N_CONFIGS)
+    # equal up to float32 rounding of the two compiled kernels (far inside the certificates' EPS)
+    assert np.allclose(clearance.evaluate(geom, q), clearance.evaluate(plain, q), rtol=0, atol=1e-8)
+    lopsided = HANDS["parallel_gripper"].from_params({"width": 0.044}).rigid_parts()
+    lopsided = dataclasses.replace(lopsided, boxes=lopsided.boxes.at[3, 0].add(1e-4))   # right tip moved
+    assert clearance.mirror_pairs(lopsided)[1].count == 1                                # fingers only

@@ -43,12 +43,41 @@ CHUNKS = (256, 4096)  # configurations per jitted evaluation: few compiled shape
 EPS = 1e-7            # metres: allowance for float32 rounding at these scales, added to every certificate
 N_RAW = 6             # obj, out, in for rigid parts, then for rigid + soft parts
 _FAR = 1e6            # where inactive parts are moved (m)
-_BLOCK = 16           # boundary samples per scan step (sample counts are padded to a multiple of 64)
+_BLOCK = 16           # boundary samples per scan step (sample counts are padded to a multiple of it)
+
+
+def mirror_pairs(parts: Parts) -> tuple[Parts, Parts]:
+    """One hand's parts split for the sample kernel (host side): ``(plain, mirrored)``. Each pair of
+    primitives that are exact mirror images about the hand frame's ``x = 0`` (equal rows but for the
+    sign of the centre's x, equal activity) becomes one *mirrored* primitive, the member with centre
+    ``x > 0``: at a point with ``x >= 0`` it is the nearer of the two (|x - c| <= x + c), so the SDF of
+    the pair's union at ``(x, y)`` is its SDF at ``(|x|, y)`` — exact, for half the work (the fingers,
+    tips and pads of a parallel gripper). The other primitives stay *plain*."""
+    def split(rows, active):
+        rows, active = np.asarray(rows), np.asarray(active)
+        used, mirrored = np.zeros(len(rows), bool), []
+        for i in range(len(rows)):
+            if used[i] or not rows[i, 0] > 0:
+                continue
+            twin = rows[i].copy()
+            twin[0] = -twin[0]
+            for j in range(len(rows)):
+                if not used[j] and j != i and active[j] == active[i] and np.array_equal(rows[j], twin):
+                    used[i] = used[j] = True
+                    mirrored.append(i)
+                    break
+        return [k for k in range(len(rows)) if not used[k]], mirrored
+
+    (pb, mb), (pd, md) = split(parts.boxes, parts.box_active), split(parts.discs, parts.disc_active)
+    take = lambda b, d: Parts(parts.boxes[np.array(b, int)], parts.box_active[np.array(b, int)],  # noqa: E731
+                              parts.discs[np.array(d, int)], parts.disc_active[np.array(d, int)])
+    return take(pb, pd), take(mb, md)
 
 
 def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     """``[min_{p ∈ samples} sdf_parts(T p) for parts in part_sets]`` for poses ``cos, sin, tx, ty``
-    (each ``[C]``) against one hand's part sets.
+    (each ``[C]``) against one hand's part sets, each given as ``(plain, mirrored)``
+    (:func:`mirror_pairs`: a mirrored primitive is evaluated at ``(|x|, y)`` in the hand frame).
 
     One ``lax.scan`` over blocks of ``_BLOCK`` samples serves every part set and carries elementwise
     minima over the configurations: for boxes the least squared outside distance and the deepest
@@ -58,23 +87,28 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     reductions are an order of magnitude slower, and blocks make larger fusions than single samples
     (1.5x faster, measured)."""
     far_box, far_disc = jnp.array([_FAR, _FAR, 0.0, 0.0]), jnp.array([_FAR, _FAR, 0.0])
-    boxes = [jnp.where(p.box_active[..., None], p.boxes, far_box)[..., None] for p in part_sets]
-    discs = [jnp.where(p.disc_active[..., None], p.discs, far_disc)[..., None] for p in part_sets]
+    sets = [[(jnp.where(p.box_active[..., None], p.boxes, far_box)[..., None],
+              jnp.where(p.disc_active[..., None], p.discs, far_disc)[..., None], m) for m, p in enumerate(pair)]
+            for pair in part_sets]
     n = c.shape[0]
 
     def body(carry, blk):                                  # blk: [K, 2] samples
         wx = c * blk[:, 0:1] - s * blk[:, 1:2] + tx            # [K, C]
         wy = s * blk[:, 0:1] + c * blk[:, 1:2] + ty
+        xs = (wx, jnp.abs(wx))                                 # plain, mirrored
         new = []
-        for (ins, sq, dsq), bx, dc in zip(carry, boxes, discs):
+        for (ins, sq, dsq), groups in zip(carry, sets):
             bi = bs = None
-            for k in range(bx.shape[0]):
-                qx = jnp.abs(wx - bx[k, 0]) - bx[k, 2]
-                qy = jnp.abs(wy - bx[k, 1]) - bx[k, 3]
-                ox, oy = jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)
-                a, b = ox * ox + oy * oy, jnp.maximum(qx, qy)
-                bs, bi = (a, b) if bs is None else (jnp.minimum(bs, a), jnp.minimum(bi, b))
-            dd = [(wx - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2 for k in range(dc.shape[0])]
+            dd = []
+            for bx, dc, m in groups:
+                x = xs[m]
+                for k in range(bx.shape[0]):
+                    qx = jnp.abs(x - bx[k, 0]) - bx[k, 2]
+                    qy = jnp.abs(wy - bx[k, 1]) - bx[k, 3]
+                    ox, oy = jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)
+                    a, b = ox * ox + oy * oy, jnp.maximum(qx, qy)
+                    bs, bi = (a, b) if bs is None else (jnp.minimum(bs, a), jnp.minimum(bi, b))
+                dd += [(x - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2 for k in range(dc.shape[0])]
             for r in range(wx.shape[0]):                       # fold the block's rows elementwise
                 if bs is not None:
                     sq, ins = jnp.minimum(sq, bs[r]), jnp.minimum(ins, bi[r])
@@ -83,13 +117,14 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
         return tuple(new), None
 
     inf = jnp.full((n,), jnp.inf, jnp.float32)
-    init = tuple((inf, inf, (inf,) * dc.shape[0]) for dc in discs)
+    radii = [[dc[k, 2] for _, dc, _ in groups for k in range(dc.shape[0])] for groups in sets]
+    init = tuple((inf, inf, (inf,) * len(r)) for r in radii)
     final, _ = lax.scan(body, init, samples.reshape(-1, _BLOCK, 2))
     out = []
-    for (ins, sq, dsq), bx, dc in zip(final, boxes, discs):
-        val = jnp.where(ins < 0, ins, jnp.sqrt(sq)) if bx.shape[0] else inf
-        for k in range(dc.shape[0]):
-            val = jnp.minimum(val, jnp.sqrt(dsq[k]) - dc[k, 2])
+    for (ins, sq, dsq), groups, rad in zip(final, sets, radii):
+        val = jnp.where(ins < 0, ins, jnp.sqrt(sq)) if sum(bx.shape[0] for bx, _, _ in groups) else inf
+        for k, r in enumerate(rad):
+            val = jnp.minimum(val, jnp.sqrt(dsq[k]) - r)
         out.append(val)
     return out
 
@@ -112,11 +147,12 @@ def _object_terms(shape, parts: Parts, c, s, tx, ty):
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs):
+def raw_clearance(shape, rigid: Parts, soft: Parts, sampled, samples, hand_pose, configs):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at world configurations
     ``configs[C, d]`` (``d = 2``: x, y with θ = 0; ``d = 3``: x, y, θ) of the object, with the hand
-    placed at ``hand_pose = [x, y, φ]``; ``rigid`` and ``soft``: one hand's parts (hand frame). Pure and
-    traceable."""
+    placed at ``hand_pose = [x, y, φ]``; ``rigid`` and ``soft``: one hand's parts (hand frame),
+    ``sampled``: the same as the sample kernel takes them, ``(mirror_pairs(rigid), mirror_pairs(soft))``.
+    Pure and traceable."""
     q = configs.T
     theta = q[2] if q.shape[0] == 3 else jnp.zeros_like(q[0])
     cp, sp = jnp.cos(hand_pose[2]), jnp.sin(hand_pose[2])
@@ -124,7 +160,7 @@ def raw_clearance(shape, rigid: Parts, soft: Parts, samples, hand_pose, configs)
     tx, ty = cp * dx + sp * dy, -sp * dx + cp * dy          # object position in the hand frame
     th = theta - hand_pose[2]
     c, s = jnp.cos(th), jnp.sin(th)
-    obj_r, obj_soft = _hand_min_over_samples((rigid, soft), samples, c, s, tx, ty)
+    obj_r, obj_soft = _hand_min_over_samples(sampled, samples, c, s, tx, ty)
     obj_s = jnp.minimum(obj_r, obj_soft)
     out_r, in_r = _object_terms(shape, rigid, c, s, tx, ty)
     out_s, in_s = _object_terms(shape, soft, c, s, tx, ty)
@@ -138,6 +174,7 @@ class Geometry:
     shape: object
     rigid: tuple[Parts, ...]
     soft: tuple[Parts, ...]
+    sampled: tuple               # per hand: (mirror_pairs(rigid), mirror_pairs(soft))
     hand_pose: jnp.ndarray        # [3] hand placement in the world
     samples: jnp.ndarray          # [M, 2] object boundary samples (object frame), padded
     spacing: float                # h (m)
@@ -147,11 +184,11 @@ class Geometry:
 
 
 def sdf_evaluations_per_config(geom: Geometry) -> int:
-    """Point-SDF evaluations of one configuration: every boundary sample against every part (rigid
-    and soft, inactive ones included: they are evaluated too), plus 4 reference points per part
-    against the object."""
-    n_parts = geom.rigid[0].count + geom.soft[0].count
-    return int(geom.samples.shape[0]) * n_parts + 4 * n_parts
+    """Point-SDF evaluations of one configuration: every boundary sample against every primitive the
+    sample kernel evaluates (rigid and soft; a mirror pair counts once, inactive parts of a hand count:
+    they are evaluated too), plus 4 reference points per part against the object."""
+    sampled = sum(p.count for pair in geom.sampled[0] for p in pair)
+    return int(geom.samples.shape[0]) * sampled + 4 * (geom.rigid[0].count + geom.soft[0].count)
 
 
 @functools.cache
@@ -204,7 +241,8 @@ def _dispatch(geom: Geometry, hand: int, configs: np.ndarray, cells) -> tuple[in
             part = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), 0)], 0)
         part = np.asarray(part, np.float32)
         part = jax.device_put(part, layout) if layout else jnp.asarray(part)
-        raw = raw_clearance(geom.shape, geom.rigid[hand], geom.soft[hand], geom.samples, geom.hand_pose, part)
+        raw = raw_clearance(geom.shape, geom.rigid[hand], geom.soft[hand], geom.sampled[hand], geom.samples,
+                            geom.hand_pose, part)
         pending.append(raw if cells is None else _bounds(raw, part, *extra))
     return n, pending
 
