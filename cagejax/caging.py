@@ -205,9 +205,12 @@ def hand_parts(hand: Hand) -> tuple:
 
 def hand_bounds(scene: Scene) -> np.ndarray:
     """World bounding box ``[[xmin, ymin], [xmax, ymax]]`` of a scene's rigid and soft parts."""
-    rigid, soft = hand_parts(scene.hand)
-    box = rigid.bounds(scene.hand_pose)
-    return _union_box(box, soft.bounds(scene.hand_pose)) if bool(np.any(np.asarray(soft.active()))) else box
+    return _parts_bounds(*jax.device_get(hand_parts(scene.hand)), scene.hand_pose)
+
+
+def _parts_bounds(rigid: Parts, soft: Parts, pose) -> np.ndarray:
+    box = rigid.bounds(pose)
+    return _union_box(box, soft.bounds(pose)) if bool(np.any(np.asarray(soft.active()))) else box
 
 
 def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Prepared:
@@ -217,9 +220,9 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
     _same_structure(scenes)
     s0 = scenes[0]
     hp = jnp.asarray(s0.hand_pose, jnp.float32)
-    rigids, softs = zip(*(hand_parts(s.hand) for s in scenes))
+    rigids, softs = zip(*jax.device_get([hand_parts(s.hand) for s in scenes]))   # host copies, pruned below
     bb_r = np.stack([r.bounds(s0.hand_pose) for r in rigids])
-    bb_all = np.stack([hand_bounds(s) for s in scenes])
+    bb_all = np.stack([_parts_bounds(r, s, s0.hand_pose) for r, s in zip(rigids, softs)])
     own = np.stack([bb_all[:, 0].min(0), bb_all[:, 1].max(0)])
     envelope = own if envelope is None else _union_box(own, np.asarray(envelope, np.float64))
     rho = s0.shape.circumradius()
@@ -251,6 +254,7 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
     h = s0.grid.sample_spacing or target.motion_bound(rho)
     rigids, softs = _present(rigids), _present(softs)
     sampled = tuple((_cl.mirror_pairs(r), _cl.mirror_pairs(s)) for r, s in zip(rigids, softs))
+    rigids, softs, sampled = jax.device_put((rigids, softs, sampled))
     geom = _cl.Geometry(s0.shape, rigids, softs, sampled, hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
     return _Prepared(geom, target, q, period)
 
@@ -324,8 +328,9 @@ def _fill(c, start, stop, stop_above, grid: Grid, stats: dict, region=None):
     sub = (lambda a: a[box]) if box is not None else (lambda a: a)
     c = np.asarray(c)
     dtype = c.dtype if c.dtype == bool else np.float32
-    w, passes, _ = bottleneck_fill(jnp.asarray(sub(c), dtype), jnp.asarray(sub(start), dtype),
-                                   jnp.asarray(sub(stop)), jnp.asarray(stop_above, dtype), periodic=grid.periodic)
+    host = lambda a: np.asarray(sub(a), dtype)  # noqa: E731  (converted here: jnp would convert op by op)
+    w, passes, _ = bottleneck_fill(host(c), host(start), np.asarray(sub(stop)), np.asarray(stop_above, dtype),
+                                   periodic=grid.periodic)
     stats["fill_passes"] = stats.get("fill_passes", 0) + int(passes)
     if box is None:
         return np.asarray(w)

@@ -239,8 +239,7 @@ def _dispatch(geom: Geometry, hand: int, configs: np.ndarray, cells) -> tuple[in
         part = configs[s:s + chunk]
         if len(part) < chunk:
             part = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), 0)], 0)
-        part = np.asarray(part, np.float32)
-        part = jax.device_put(part, layout) if layout else jnp.asarray(part)
+        part = jax.device_put(np.asarray(part, np.float32), layout)    # (jnp.asarray would stage a copy)
         raw = raw_clearance(geom.shape, geom.rigid[hand], geom.soft[hand], geom.sampled[hand], geom.samples,
                             geom.hand_pose, part)
         pending.append(raw if cells is None else _bounds(raw, part, *extra))
@@ -248,9 +247,9 @@ def _dispatch(geom: Geometry, hand: int, configs: np.ndarray, cells) -> tuple[in
 
 
 def _bound_args(geom: Geometry, hand: int, half_widths, delta):
-    return (jnp.asarray(np.asarray(half_widths)[:2], jnp.float32), jnp.float32(delta),
-            jnp.float32(0.5 * geom.spacing), jnp.float32(geom.radius),
-            jnp.asarray(geom.bbox_rigid[hand], jnp.float32), jnp.asarray(geom.bbox_all[hand], jnp.float32))
+    f32 = np.float32        # host values: the jitted call transfers them (jnp constructors dispatch op by op)
+    return (np.asarray(half_widths, f32)[:2], f32(delta), f32(0.5 * geom.spacing), f32(geom.radius),
+            np.asarray(geom.bbox_rigid[hand], f32), np.asarray(geom.bbox_all[hand], f32))
 
 
 @jax.jit
