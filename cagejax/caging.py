@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -133,6 +134,7 @@ class CageResult:
 
 
 _POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
 
 
 def _each(fn, items) -> list:
@@ -145,8 +147,9 @@ def _each(fn, items) -> list:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     if min(len(items), cores) < 2:
         return [fn(x) for x in items]
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(max_workers=cores, thread_name_prefix="cagejax")
+    with _POOL_LOCK:                    # a sweep calls this from two chunk threads at once
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=cores, thread_name_prefix="cagejax")
     return list(_POOL.map(fn, items))
 
 

@@ -142,6 +142,22 @@ def test_sharded_sweep_gives_the_arrays_of_one_device(tmp_path):
     assert np.any(arrays[1]["verdict"] == VERDICTS.index("grasp"))
 
 
+def test_concurrent_sweep_gives_the_arrays_of_a_serial_loop(tmp_path, monkeypatch):
+    """Two chunks in flight and each chunk's scenes on threads give exactly what one chunk, one
+    scene at a time gives."""
+    import importlib
+    caging, sweep_mod = importlib.import_module("cagejax.caging"), importlib.import_module("cagejax.sweep")
+    path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 13}}, grid=(32, 32, 16))
+    scene, spec, _ = load_sweep(path)
+    concurrent = sweep(scene, spec, chunk_size=4)
+    monkeypatch.setattr(sweep_mod, "IN_FLIGHT", 1)
+    monkeypatch.setattr(caging, "_each", lambda fn, items: [fn(x) for x in items])
+    serial = sweep(scene, spec, chunk_size=4)
+    for f in serial:
+        assert np.array_equal(concurrent[f], serial[f], equal_nan=True), f
+    assert len(set(concurrent["verdict"].tolist())) >= 3
+
+
 def test_two_processes_share_a_sweep(tmp_path):
     """`cagejax sweep --distributed` in two processes (jax.distributed on this machine) fills one
     results directory, each computing every other chunk; the arrays equal a one-process run."""

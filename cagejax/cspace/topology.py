@@ -28,21 +28,6 @@ import numpy as np
 from jax import lax
 
 
-def _rows_sweep(w, c, reverse: bool, periodic: bool):
-    """One directional sweep along the leading axis of 2-D arrays (contiguous rows), in place."""
-    n = w.shape[0]
-
-    def body(k, w):
-        i = n - 1 - k if reverse else k
-        j = i + 1 if reverse else i - 1
-        j = j % n if periodic else j
-        prev = lax.dynamic_index_in_dim(w, j, 0, keepdims=False)
-        cur = lax.dynamic_index_in_dim(w, i, 0, keepdims=False)
-        ci = lax.dynamic_index_in_dim(c, i, 0, keepdims=False)
-        return lax.dynamic_update_index_in_dim(w, jnp.maximum(cur, jnp.minimum(ci, prev)), i, 0)
-    return lax.fori_loop(0 if periodic else 1, n, body, w)
-
-
 def _leading(a, axis: int):
     """``a`` with ``axis`` moved to the front and the other axes flattened: ``[n_axis, rest]``."""
     return jnp.moveaxis(a, axis, 0).reshape(a.shape[axis], -1)
@@ -61,8 +46,8 @@ def _axis_pass(w, c, c_lead, axis: int, periodic: bool):
     :func:`_transposed` is false: then leading axes run an in-place ``fori_loop`` over slices, and the
     last (contiguous) axis a ``lax.scan`` over the transposed array."""
     if c_lead is not None:
-        wt = _leading(w, axis)
-        wt = _rows_sweep(_rows_sweep(wt, c_lead, False, periodic), c_lead, True, periodic)
+        wt = _leading(w, axis)                  # [n, rest]: contiguous rows, swept in place
+        wt = _sweep(_sweep(wt, c_lead, 0, False, periodic), c_lead, 0, True, periodic)
         return jnp.moveaxis(wt.reshape((w.shape[axis],) + tuple(np.delete(w.shape, axis))), 0, axis)
     for reverse in (False, True):
         w = _sweep(w, c, axis, reverse, periodic)
