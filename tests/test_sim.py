@@ -31,7 +31,9 @@ def test_parse_verify_defaults_and_errors():
     assert s.solver_tolerance == 1e-8 and s.max_contact_points == 0 and s.max_geom_pairs == 0
     xml, _ = build_model(fig4(), s)
     assert "<custom>" not in xml                         # 0 = no MJX contact budget
-    assert 'name="max_geom_pairs"' in build_model(fig4(), VerifySpec())[0]
+    default = build_model(fig4(), VerifySpec())[0]
+    assert 'name="max_contact_points"' in default and 'name="max_geom_pairs"' not in default   # no cull by default
+    assert 'name="max_geom_pairs" data="6"' in build_model(fig4(), VerifySpec(max_geom_pairs=6))[0]
     for raw, key in [({"bogus": 1}, "verify.bogus"), ({"max_geom_pairs": -1}, "verify.max_geom_pairs"), ({"backend": "ode"}, "verify.backend"),
                      ({"tests": ["drop", "wiggle"]}, "verify.tests"), ({"dt": -1}, "verify.dt"),
                      ({"chunk_size": 512}, "verify.chunk_size"), ({"directions": 0}, "verify.directions"),
@@ -82,6 +84,18 @@ def test_mjx_and_classic_agree():
     assert a["environments"] >= 0.95 and a["candidates"] >= 0.95, a
     held = [r["passed"] for r in rows_c]
     assert any(held) and not all(held)               # the set spans held and escaping cases
+
+
+def test_mjx_defaults_agree_with_classic_on_a_three_box_object():
+    """The H letter (3 boxes: 21 hand-object box pairs) at 53 mm, where MJX's broad-phase cull to the
+    6 closest pairs (bounding spheres) dropped touching pairs and let the held object fall 20 mm:
+    the defaults (no cull) hold it as classic MuJoCo does."""
+    scene = load_scene("configs/fig5c_H_parallel_gripper.yaml", ["hand.params.width=0.053"])
+    spec = VerifySpec(tests=("drop",), directions=4, drop_time=0.3)
+    rows_c = verify([scene], spec.replace(backend="mujoco"))
+    rows_j = verify([scene], spec)
+    assert all(r["status"] == "held" for r in rows_c), rows_c
+    assert [r["status"] for r in rows_j] == [r["status"] for r in rows_c], rows_j
 
 
 def test_tips_removed_escapes_under_push():

@@ -73,10 +73,14 @@ class VerifySpec:
     constraint solver gets only the that many deepest of the contact candidates MJX computes (every
     allowed geom pair emits 4 box–box points every step, touching or not: 56 for the fig4 cross);
     it changes nothing while at most that many points are within the contact margin.
-    ``max_geom_pairs`` (MJX only, 0 = no limit): each collision group (e.g. every box–box pair) is
-    first culled to its that many closest pairs by bounding-sphere distance (MJX's broad phase), so
-    the narrow phase runs on 6 of the fig4 cross's 14 hand–object pairs. A coarse cull (spheres):
-    check agreement with ``backend: mujoco`` when a scene has many more pairs (e.g. a capsule torus).
+    ``max_geom_pairs`` (MJX only, 0 = no limit, the default): each collision group (e.g. every
+    box–box pair) is first culled to its that many closest pairs by bounding-sphere distance (MJX's
+    broad phase). The spheres of long finger boxes are large, so the cull can drop pairs that touch:
+    at 6 MJX ran 1.35x faster on the fig4 cross (14 hand–object pairs, 256/256 environments as classic
+    MuJoCo), but on the H and U letters (21 pairs) and fig3b's rectangle among 4 robots it dropped
+    touching pairs and let held objects escape: 61 of 66 environments held (H, U) and 38 of 72
+    (fig3b), where classic MuJoCo and MJX without the cull held 66 and 42, environment for
+    environment. Set it only where MJX has been checked against ``backend: mujoco`` on the scene.
     Backends: ``mjx`` (batched JAX, chunks of ``chunk_size`` ≤ 256 environments, ``block_steps`` steps
     per compiled call) or ``mujoco`` (classic ``mujoco.rollout`` on ``threads`` threads).
     """
@@ -124,7 +128,7 @@ class VerifySpec:
     solver_ls_iterations: int = 5
     solver_tolerance: float = 1e-6
     max_contact_points: int = 16
-    max_geom_pairs: int = 6
+    max_geom_pairs: int = 0
 
     def replace(self, **kw) -> "VerifySpec":
         return dataclasses.replace(self, **kw)
