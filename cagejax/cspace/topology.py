@@ -124,18 +124,22 @@ def bottleneck_fill(c, start, stop, stop_above, periodic: tuple[bool, ...]):
     return w, passes, ~changed
 
 
-def _neighbours(mask, periodic):
-    """Cells face-adjacent to ``mask`` (numpy; periodic axes wrap)."""
-    out = np.zeros_like(mask)
+def _neighbours(flat, shape, periodic):
+    """Flat indices of the face neighbours of the cells ``flat`` (numpy; periodic axes wrap, cells
+    beyond the edge of another axis are left out)."""
+    coords = np.unravel_index(flat, shape)
+    out = []
     for axis, per in enumerate(periodic):
-        for step in (1, -1):
-            shifted = np.roll(mask, step, axis)
-            if not per:
-                edge = [slice(None)] * mask.ndim
-                edge[axis] = 0 if step == 1 else -1
-                shifted[tuple(edge)] = False
-            out |= shifted
-    return out
+        for step in (-1, 1):
+            moved = list(coords)
+            moved[axis] = coords[axis] + step
+            if per:
+                moved[axis] %= shape[axis]
+            else:
+                inside = (moved[axis] >= 0) & (moved[axis] < shape[axis])
+                moved = [m[inside] for m in moved]
+            out.append(np.ravel_multi_index(tuple(moved), shape))
+    return np.concatenate(out)
 
 
 def widest_path(c, fill, seed, goal, periodic: tuple[bool, ...]):
@@ -151,17 +155,21 @@ def widest_path(c, fill, seed, goal, periodic: tuple[bool, ...]):
     if not start.any():                     # a warm-started seed whose own cell is below the value
         start = seed
         ok = ok | seed
-    target = goal & ok
-    dist = np.full(fill.shape, -1, np.int64)
-    dist[start] = 0
-    front, k = start, 0
-    while not (front & target).any():
+    target = (goal & ok).ravel()
+    ok = ok.ravel()
+    dist = np.full(fill.size, -1, np.int64)
+    front = np.flatnonzero(start)                # breadth-first, one frontier of flat indices at a time
+    dist[front] = 0
+    k = 0
+    while not target[front].any():
         k += 1
-        front = _neighbours(front, periodic) & ok & (dist < 0)
-        if not front.any():
+        nb = np.unique(_neighbours(front, fill.shape, periodic))
+        front = nb[ok[nb] & (dist[nb] < 0)]
+        if not len(front):
             return None, -np.inf
         dist[front] = k
-    cur = np.argwhere(front & target)[0]
+    dist = dist.reshape(fill.shape)
+    cur = np.array(np.unravel_index(front[target[front]][0], fill.shape))
     path = [cur]
     for k in range(dist[tuple(cur)] - 1, -1, -1):   # walk back along decreasing distance
         for axis, step in ((a, d) for a in range(fill.ndim) for d in (-1, 1)):
