@@ -58,28 +58,38 @@ def main() -> int:
     t0 = time.perf_counter()
     out = sweep(scene, spec, args.chunk)
     first = time.perf_counter() - t0
-    warm = []
+    warm, warm_cpu = [], []
     for _ in range(args.repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sweep(scene, spec, args.chunk)
         warm.append(time.perf_counter() - t0)
+        warm_cpu.append(time.process_time() - c0)
     scenes = [point_scene(scene, p) for p in spec.points()]
     cagejax.check(scenes[0], keep_fields=False)
-    seq = []
+    seq, seq_cpu = [], []
     for _ in range(max(1, args.repeats // 2)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for s in scenes:
             cagejax.check(s, keep_fields=False)
         seq.append(time.perf_counter() - t0)
+        seq_cpu.append(time.process_time() - c0)
     codes = out["verdict"].astype(int).ravel()
     counts = ", ".join(f"{v} {int((codes == i).sum())}" for i, v in enumerate(VERDICTS) if (codes == i).any())
     ws, ss = statistics.median(warm), statistics.median(seq)
+    wc, sc = statistics.median(warm_cpu), statistics.median(seq_cpu)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     cells = int(out["cells_evaluated"].sum())
     print(f"verdicts: {counts}")
     print(f"sweep (batched): first {first:.2f} s (incl. compile), warm median {ws:.2f} s "
           f"[{min(warm):.2f}-{max(warm):.2f}], {args.points / ws:.1f} configurations/s, {cells / ws:.3g} cells/s")
     print(f"sequential check x {args.points}: median {ss:.2f} s, {args.points / ss:.1f} configurations/s")
     print(f"ratio sequential / batched: {ss / ws:.2f}x   (issue targets: warm <= 10 s, stretch 4 s; ratio >= 3x)")
+    # ratio = (CPU work ratio) x (core use ratio): what the batch saves in work, and how much better it
+    # keeps the cores busy; the second factor is at most cores / (sequential cores busy)
+    print(f"CPU time (all threads): batched {wc:.2f} s = {wc / ws:.2f} of {cores} cores busy; sequential {sc:.2f} s = "
+          f"{sc / ss:.2f} cores busy")
+    print(f"ratio = work ratio {sc / wc:.2f} (sequential CPU s / batched CPU s) x core use ratio {(wc / ws) / (sc / ss):.2f} "
+          f"(at most {cores / (sc / ss):.2f} here: 3x needs a work ratio of {3 * (sc / ss) / cores:.2f} or more)")
     return 0
 
 

@@ -80,9 +80,12 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
     (:func:`mirror_pairs`: a mirrored primitive is evaluated at ``(|x|, y)`` in the hand frame).
 
     One ``lax.scan`` over blocks of ``_BLOCK`` samples serves every part set and carries elementwise
-    minima over the configurations: for boxes the least squared outside distance and the deepest
-    inside value (one square root per configuration at the end: a point inside any box has zero
-    outside distance), for discs the least squared distance to each centre. Everything stays
+    minima over the configurations: for boxes one value per sample and box, the (negative) inside
+    value ``max(qx, qy)`` where the sample is inside the box and the squared outside distance
+    elsewhere, so the least of them is the deepest inside value if any sample is inside a box and the
+    least squared distance otherwise (one square root per configuration at the end); for discs the
+    least squared distance to each centre. One value per box keeps each box's terms in one XLA
+    fusion (two minima made XLA:CPU compute them twice). Everything stays
     vectorised over configurations, and a block's rows are folded elementwise: XLA:CPU's fused
     reductions are an order of magnitude slower, and blocks make larger fusions than single samples
     (1.5x faster, measured)."""
@@ -97,8 +100,8 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
         wy = s * blk[:, 0:1] + c * blk[:, 1:2] + ty
         xs = (wx, jnp.abs(wx))                                 # plain, mirrored
         new = []
-        for (ins, sq, dsq), groups in zip(carry, sets):
-            bi = bs = None
+        for (v, dsq), groups in zip(carry, sets):
+            bv = None
             dd = []
             for bx, dc, m in groups:
                 x = xs[m]
@@ -106,23 +109,24 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
                     qx = jnp.abs(x - bx[k, 0]) - bx[k, 2]
                     qy = jnp.abs(wy - bx[k, 1]) - bx[k, 3]
                     ox, oy = jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)
-                    a, b = ox * ox + oy * oy, jnp.maximum(qx, qy)
-                    bs, bi = (a, b) if bs is None else (jnp.minimum(bs, a), jnp.minimum(bi, b))
+                    inside = jnp.maximum(qx, qy)            # < 0 exactly where ox = oy = 0
+                    e = jnp.where(inside < 0, inside, ox * ox + oy * oy)
+                    bv = e if bv is None else jnp.minimum(bv, e)
                 dd += [(x - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2 for k in range(dc.shape[0])]
             for r in range(wx.shape[0]):                       # fold the block's rows elementwise
-                if bs is not None:
-                    sq, ins = jnp.minimum(sq, bs[r]), jnp.minimum(ins, bi[r])
+                if bv is not None:
+                    v = jnp.minimum(v, bv[r])
                 dsq = tuple(jnp.minimum(dsq[k], dd[k][r]) for k in range(len(dd)))
-            new.append((ins, sq, dsq))
+            new.append((v, dsq))
         return tuple(new), None
 
     inf = jnp.full((n,), jnp.inf, jnp.float32)
     radii = [[dc[k, 2] for _, dc, _ in groups for k in range(dc.shape[0])] for groups in sets]
-    init = tuple((inf, inf, (inf,) * len(r)) for r in radii)
+    init = tuple((inf, (inf,) * len(r)) for r in radii)
     final, _ = lax.scan(body, init, samples.reshape(-1, _BLOCK, 2))
     out = []
-    for (ins, sq, dsq), groups, rad in zip(final, sets, radii):
-        val = jnp.where(ins < 0, ins, jnp.sqrt(sq)) if sum(bx.shape[0] for bx, _, _ in groups) else inf
+    for (v, dsq), groups, rad in zip(final, sets, radii):
+        val = jnp.where(v < 0, v, jnp.sqrt(v)) if sum(bx.shape[0] for bx, _, _ in groups) else inf
         for k, r in enumerate(rad):
             val = jnp.minimum(val, jnp.sqrt(dsq[k]) - r)
         out.append(val)
