@@ -62,12 +62,13 @@ TARGETS = {
 #   per sample, shared by all parts: wx = c·px − s·py + tx, wy = s·px + c·py + ty          -> 8
 #                   (+ 1 for |wx| where mirror pairs are evaluated once: clearance.mirror_pairs)
 #   per box and sample: qx = |wx − cx| − hx, qy likewise (6); ox, oy = max(q, 0) (2);
-#                       ox² + oy² (3); sq = min(sq, ·) (1); max(qx, qy) (1); ins = min(ins, ·) (1) -> 14
+#                       ox² + oy² (3); max(qx, qy) (1); inside ? max(qx, qy) : ox² + oy², a compare and
+#                       a select (2); v = min(v, ·) (1)                                               -> 15
 #   per disc and sample: (wx − cx)² + (wy − cy)² (5); min (1)                                -> 6
 # plus the object-SDF terms (``_object_terms``: the object's SDF at a few reference points per part),
 # which the jaxpr count includes and the hand count leaves out.
 FLOPS_PER_SAMPLE = 8
-FLOPS_PER_BOX = 14
+FLOPS_PER_BOX = 15
 FLOPS_PER_DISC = 6
 _ELEMENTWISE = {
     "add", "sub", "mul", "div", "neg", "abs", "max", "min", "integer_pow", "square", "sqrt", "rsqrt", "pow",
