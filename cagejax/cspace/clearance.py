@@ -109,7 +109,7 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
                     qx = jnp.abs(x - bx[k, 0]) - bx[k, 2]
                     qy = jnp.abs(wy - bx[k, 1]) - bx[k, 3]
                     ox, oy = jnp.maximum(qx, 0.0), jnp.maximum(qy, 0.0)
-                    inside = jnp.maximum(qx, qy)            # < 0 exactly where ox = oy = 0
+                    inside = jnp.maximum(qx, qy)            # < 0 only inside the box, where ox = oy = 0
                     e = jnp.where(inside < 0, inside, ox * ox + oy * oy)
                     bv = e if bv is None else jnp.minimum(bv, e)
                 dd += [(x - dc[k, 0]) ** 2 + (wy - dc[k, 1]) ** 2 for k in range(dc.shape[0])]
