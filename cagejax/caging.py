@@ -286,8 +286,7 @@ def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int) -> 
     out = [None] * len(q)
     todo = np.arange(len(q))
     for _ in range(refinements + 1):
-        raw = _cl.evaluate(geom, q[todo], todo)
-        b = _cl.bounds(geom, raw, q[todo], np.zeros(q.shape[1]), 0.0, todo)
+        b = _cl.evaluate(geom, q[todo], todo, cells=(np.zeros(q.shape[1]), 0.0))   # points: zero-size cells
         for j, i in enumerate(todo):
             out[i] = True if b[2, j] < 0 else (False if b[0, j] > 0 else None)
         todo = np.array([i for i in todo if out[i] is None], np.int64)
