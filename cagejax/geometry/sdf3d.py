@@ -194,9 +194,10 @@ def ellipsoid_bound_xyz(x, y, z, a, b, c):
     ``f(p) = m (|D⁻¹p| − 1)`` with ``D = diag(a, b, c)``, ``m = min(a, b, c)``. Proof of the bound:
     ``p ↦ |D⁻¹p|`` is a norm with Lipschitz constant ``‖D⁻¹‖ = 1/m``, so ``f`` is 1-Lipschitz;
     ``f = 0`` exactly on the ellipsoid's surface, ``f < 0`` inside and ``f > 0`` outside. Hence (module
-    docstring) ``|f| <= |exact SDF|``: it never overstates the distance. It is exact for a sphere and on
-    the axes of length ``m``; near the end of the longest axis it underestimates by at most the factor
-    ``m / max(a, b, c)``.
+    docstring) ``|f| <= |exact SDF|``: it never overstates the distance. Conversely
+    ``|f| >= (m / M) |exact SDF|`` with ``M = max(a, b, c)``: write ``p = λ e`` with ``e`` on the
+    surface; then ``|f(p)| = m |λ − 1|`` while the distance to the surface is at most
+    ``|p − e| = |λ − 1| |e| <= |λ − 1| M``. It is exact for a sphere.
     """
     m = jnp.minimum(jnp.minimum(a, b), c)
     return m * (norm3(x / a, y / b, z / c) - 1.0)
