@@ -2,8 +2,9 @@
 
 ``check`` / ``check_many`` decide one configuration / a batch; ``sweep`` maps a hand-parameter region;
 ``verify`` simulates configurations in MuJoCo; ``refine`` polishes a grasp's continuous parameters
-with optax; ``minimum_soft_thickness`` finds the thinnest pads that still grasp. ``verify`` imports
-MuJoCo when first called. (``cagejax.sweep`` and ``cagejax.refine`` are these functions; their
+with optax; ``minimum_soft_thickness`` finds the thinnest pads that still grasp; ``load`` reads a
+results directory of ``cagejax sweep`` / ``run`` as an xarray Dataset. ``verify`` imports MuJoCo when
+first called. (``cagejax.sweep`` and ``cagejax.refine`` are these functions; their
 modules are ``sys.modules['cagejax.sweep']`` etc., imported as ``from cagejax.sweep import ...``.)
 """
 
@@ -22,5 +23,15 @@ def verify(scenes, spec=None, on_chunk=None):
     return sim.verify(list(scenes), spec if spec is not None else sim.VerifySpec(), on_chunk)
 
 
-__all__ = ["check", "check_many", "sweep", "verify", "refine", "minimum_soft_thickness", "Scene", "GridSpec",
+def load(path):
+    """The sweep in results directory ``path`` (the ``--out`` of ``cagejax sweep`` / ``run``) as an
+    :class:`xarray.Dataset`: dims = the swept parameters in config order, their values (m or rad) as
+    coordinates, one variable per stored field; verdict codes index ``ds.attrs["verdicts"]``. The
+    same store opens with plain xarray: ``xarray.open_zarr(path + "/results.zarr")``. See
+    :func:`cagejax.store.open_dataset`."""
+    from .store import open_dataset
+    return open_dataset(path)
+
+
+__all__ = ["check", "check_many", "sweep", "verify", "load", "refine", "minimum_soft_thickness", "Scene", "GridSpec",
            "CageResult", "__version__"]

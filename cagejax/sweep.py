@@ -4,8 +4,10 @@ A config's ``sweep:`` key names hand parameters (and optionally offsets of the o
 ``pose_x``, ``pose_y`` in m, ``pose_theta`` in rad) with a range ``{start, stop, num}`` (inclusive, like
 ``numpy.linspace``) or a list of values. Their cartesian product, in C order over the axes as written,
 is checked in fixed-size chunks with :func:`cagejax.caging.check_many` (one shared grid and the same
-jitted shapes for every chunk; the last chunk is padded by repeating its last point, whose results are
-dropped), two chunks at a time (:func:`_in_order`). Pure orchestration: the results store and progress
+jitted shapes for every chunk; a chunk with fewer points is padded by repeating its last point, whose
+results are dropped), two chunks at a time (:func:`_in_order`). A chunk is a rectangular block of the
+sweep's grid (:func:`chunks`), so that the results store can keep the sweep in its shape and write each
+chunk as one block of its own. Pure orchestration: the results store and progress
 live in :mod:`cagejax.store` and the CLI.
 """
 
@@ -30,13 +32,16 @@ DEFAULT_CHUNK = 8
 FLOAT_FIELDS = ("escape_clearance", "capture_measure", "deformation_depth",
                 "pose_tolerance_translation", "pose_tolerance_rotation", "pose_tolerance_ball")
 FIELDS = ("verdict", "grasp", "caged", "soft_deformation", "interference") + FLOAT_FIELDS + ("cells_evaluated",)
+NOT_COMPUTED = -2   # the integer fields of a point not computed (yet); the float fields hold NaN there
 
 
 @dataclasses.dataclass(frozen=True)
 class SweepSpec:
-    """The swept axes: ``names[i]`` takes the values ``values[i]`` (m or rad)."""
+    """The swept axes: ``names[i]`` takes the values ``values[i]``, in ``units[i]`` (``"m"`` or
+    ``"rad"``; empty where not known)."""
     names: tuple[str, ...]
     values: tuple[tuple[float, ...], ...]
+    units: tuple[str, ...] = ()
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -56,7 +61,7 @@ def parse_sweep(raw, hand_cls, key: str = "sweep") -> SweepSpec:
     if not isinstance(raw, dict) or not raw:
         raise ParamError(key, raw, "must be a mapping PARAM: {start, stop, num} or PARAM: [values]")
     allowed = [k for k, p in hand_cls.PARAMS.items() if p.kind != "count"] + list(POSE_AXES)
-    names, values = [], []
+    names, values, units = [], [], []
     for name, spec in raw.items():
         k = f"{key}.{name}"
         if name not in allowed:
@@ -76,7 +81,10 @@ def parse_sweep(raw, hand_cls, key: str = "sweep") -> SweepSpec:
             raise ParamError(k, spec, "must be {start, stop, num} or a non-empty list of numbers")
         names.append(name)
         values.append(vals)
-    return SweepSpec(tuple(names), tuple(values))
+        kind = hand_cls.PARAMS[name].kind if name in hand_cls.PARAMS else None
+        units.append("rad" if name == "pose_theta" or kind == "angle" else
+                     "m" if name in POSE_AXES or kind in ("length", "nonneg_length") else "")
+    return SweepSpec(tuple(names), tuple(values), tuple(units))
 
 
 def _number(v) -> bool:
@@ -110,9 +118,43 @@ def encode(result) -> dict:
     }
 
 
-def chunks(spec: SweepSpec, chunk_size: int) -> list[range]:
-    """Flat point ranges of the chunks, in order."""
-    return [range(s, min(s + chunk_size, spec.size)) for s in range(0, spec.size, chunk_size)]
+def block_shape(shape: tuple[int, ...], chunk_size: int) -> tuple[int, ...]:
+    """The shape of a sweep's chunks: the block of at most ``chunk_size`` points that tiles a grid
+    of ``shape`` in the fewest blocks (each one kernel batch of ``chunk_size``), ties broken towards
+    long blocks along the last axes (C order). One axis: ``min(n, chunk_size)``, flat ranges."""
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1, not {chunk_size}")
+    options = [range(min(n, chunk_size), 0, -1) for n in shape]
+    best_key, best = None, None
+
+    def search(axis, block, points):
+        nonlocal best_key, best
+        if axis == len(shape):
+            n_blocks = math.prod(-(-n // b) for n, b in zip(shape, block))
+            key = (n_blocks, tuple(-b for b in reversed(block)))
+            if best_key is None or key < best_key:
+                best_key, best = key, tuple(block)
+            return
+        for b in options[axis]:
+            if points * b <= chunk_size:
+                search(axis + 1, block + [b], points * b)
+
+    search(0, [], 1)
+    return best
+
+
+def chunks(spec: SweepSpec, chunk_size: int) -> list[tuple[slice, ...]]:
+    """The chunks in order: blocks of :func:`block_shape` tiling the sweep's grid in C order (the
+    blocks at the far edges are smaller), each as its slices of the grid."""
+    block = block_shape(spec.shape, chunk_size)
+    starts = itertools.product(*[range(0, n, b) for n, b in zip(spec.shape, block)])
+    return [tuple(slice(s, min(s + b, n)) for s, b, n in zip(start, block, spec.shape)) for start in starts]
+
+
+def chunk_points(spec: SweepSpec, region: tuple[slice, ...]) -> np.ndarray:
+    """Flat (C-order) indices of the sweep points in the block ``region``, in C order within it."""
+    grids = np.meshgrid(*[np.arange(r.start, r.stop) for r in region], indexing="ij")
+    return np.ravel_multi_index([g.ravel() for g in grids], spec.shape)
 
 
 def run_chunk(scenes: list[Scene], chunk_size: int, envelope: np.ndarray) -> list[dict]:
@@ -144,8 +186,9 @@ def sweep(scene: Scene, spec: SweepSpec | None = None, chunk_size: int = DEFAULT
           process: tuple[int, int] | None = None) -> dict:
     """Check every point of ``spec`` around ``scene``; returns ``{field: array of spec.shape}``.
 
-    ``on_chunk(i, rows)`` is called after each chunk (the store writes it there); chunks in ``skip``
-    are not computed (resume) and keep NaN / -1 here, as do the chunks of other processes in a
+    ``on_chunk(i, rows)`` is called after each chunk (the store writes it there; ``rows`` are the
+    points of block ``chunks(spec, chunk_size)[i]`` in C order); chunks in ``skip`` are not computed
+    (resume) and keep NaN / ``NOT_COMPUTED`` here, as do the chunks of other processes in a
     multi-process run (:func:`my_chunks`). Within a process, each chunk's configurations are sharded
     over the local devices (:func:`cagejax.cspace.clearance.evaluate`). ``spec`` defaults to the
     scene's config's ``sweep:`` key."""
@@ -155,11 +198,11 @@ def sweep(scene: Scene, spec: SweepSpec | None = None, chunk_size: int = DEFAULT
         spec = parse_sweep(scene.config["sweep"], type(scene.hand))
     scenes = [point_scene(scene, p) for p in spec.points()]
     box = envelope(scenes)
-    out = {f: np.full(spec.size, np.nan if f in FLOAT_FIELDS else -1, np.float64) for f in FIELDS}
-    ranges = chunks(spec, chunk_size)
-    todo = [i for i in my_chunks(len(ranges), process) if i not in skip]
-    for i, rows in _in_order(lambda i: run_chunk([scenes[j] for j in ranges[i]], chunk_size, box), todo):
-        for j, row in zip(ranges[i], rows):
+    out = {f: np.full(spec.size, np.nan if f in FLOAT_FIELDS else NOT_COMPUTED, np.float64) for f in FIELDS}
+    points = [chunk_points(spec, region) for region in chunks(spec, chunk_size)]
+    todo = [i for i in my_chunks(len(points), process) if i not in skip]
+    for i, rows in _in_order(lambda i: run_chunk([scenes[j] for j in points[i]], chunk_size, box), todo):
+        for j, row in zip(points[i], rows):
             for f in FIELDS:
                 out[f][j] = row[f]
         if on_chunk is not None:

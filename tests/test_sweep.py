@@ -1,4 +1,5 @@
-"""Sweeps: closed-form feasible intervals, the results store, resume after kill -9, bad input."""
+"""Sweeps: closed-form feasible intervals, the results store (as plain xarray opens it), resume after
+kill -9 and after a chunk interrupted in the middle of its writes, bad input."""
 
 import json
 import os
@@ -11,11 +12,12 @@ import numpy as np
 import pytest
 import yaml
 
+import cagejax
 from cagejax import cli
 from cagejax.caging import VERDICTS
 from cagejax.config import ConfigError, load_sweep
-from cagejax.store import SweepStore
-from cagejax.sweep import sweep
+from cagejax.store import StoreError, SweepStore
+from cagejax.sweep import FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunk_points, chunks, sweep
 
 R, T, P = 0.02, 0.008, 0.005        # ORACLES B: disc radius, tip length, pad thickness
 
@@ -27,6 +29,61 @@ def config(tmp_path, sweep_spec, name="sw", grid=(64, 64, 32), **hand):
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return str(path)
+
+
+def stored(out) -> dict:
+    """``{field: array of the sweep's shape}`` of a results directory, via ``cagejax.load``."""
+    ds = cagejax.load(str(out))
+    return {f: ds[f].values for f in FIELDS}
+
+
+def plain_xarray(out) -> dict:
+    """What xarray alone (cagejax not importable) reads from ``out/results.zarr``: dims, coordinates,
+    the verdict's dtype, flags and values, the dataset's attributes, and any warnings."""
+    code = f"""
+import json, sys, warnings
+sys.modules["cagejax"] = None                      # any import of cagejax fails
+warnings.simplefilter("error")
+import xarray as xr
+ds = xr.open_zarr({str(out / "results.zarr")!r})
+v = ds["verdict"]
+print(json.dumps({{"dims": list(v.dims), "sizes": dict(ds.sizes), "dtype": str(v.dtype),
+                  "coords": {{n: ds[n].values.tolist() for n in v.dims}}, "verdict": v.values.tolist(),
+                  "flag_meanings": v.attrs.get("flag_meanings"), "flag_values": v.attrs.get("flag_values"),
+                  "verdicts": ds.attrs.get("verdicts"), "data_vars": sorted(ds.data_vars),
+                  "escape_clearance": ds["escape_clearance"].values.tolist()}}))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+@pytest.mark.parametrize("shape, chunk", [((19,), 8), ((12,), 2), ((17, 9), 8), ((3, 2), 2), ((4, 3, 5), 6),
+                                          ((1,), 8)])
+def test_chunks_are_blocks_that_tile_the_sweep_once(shape, chunk):
+    """Every sweep point lies in exactly one chunk; a chunk is a rectangular block of at most
+    ``chunk`` points in C order; no tiling by blocks of at most ``chunk`` points has fewer blocks;
+    one axis gives the flat ranges of ``chunk`` points."""
+    import itertools
+    spec = SweepSpec(tuple(f"a{i}" for i in range(len(shape))), tuple(tuple(range(n)) for n in shape))
+    regions = chunks(spec, chunk)
+    seen = np.zeros(spec.size, int)
+    for region in regions:
+        pts = chunk_points(spec, region)
+        assert 1 <= len(pts) <= chunk
+        block = np.stack(np.unravel_index(pts, shape), -1)
+        lo, hi = block.min(0), block.max(0)
+        assert len(pts) == np.prod(hi - lo + 1)                        # rectangular
+        assert [r.start for r in region] == lo.tolist() and [r.stop for r in region] == (hi + 1).tolist()
+        assert np.all(np.diff(pts) > 0)                                 # C order within the block
+        seen[pts] += 1
+    assert np.all(seen == 1)
+    fewest = min(np.prod([-(-n // b) for n, b in zip(shape, bs)])
+                 for bs in itertools.product(*[range(1, n + 1) for n in shape]) if np.prod(bs) <= chunk)
+    assert len(regions) == fewest
+    if len(shape) == 1:
+        assert [(r[0].start, r[0].stop) for r in regions] == [(s, min(s + chunk, shape[0]))
+                                                              for s in range(0, shape[0], chunk)]
 
 
 def test_width_sweep_matches_the_closed_form_within_one_step(tmp_path):
@@ -53,16 +110,95 @@ def test_two_parameter_sweep_store_and_dataset(tmp_path, monkeypatch, capsys):
     assert "6 points" in capsys.readouterr().out
     for f in ("config.yaml", "store.json", "summary.json", "feasible_region.png", "softness.png"):
         assert (out / f).exists(), f                   # width x pad_thickness: the softness curve too
-    scene, spec, data = load_sweep(path)
-    ds = SweepStore(str(out), spec, 8).dataset()
+    ds = cagejax.load(str(out))
     assert ds["verdict"].dims == ("width", "pad_thickness") and ds["verdict"].shape == (3, 2)
     assert np.allclose(ds["width"].values, [0.044, 0.047, 0.053])
+    assert np.allclose(ds["pad_thickness"].values, [0.002, 0.005])
+    assert ds["width"].attrs["units"] == "m" and ds.attrs["verdicts"] == list(VERDICTS)
     v = np.vectorize(lambda c: VERDICTS[c])(ds["verdict"].values.astype(int))
     # p = 0.002: grasp iff w < 0.044 -> w = 0.044 sits on the threshold; p = 0.005: grasp iff w < 0.050
     assert v[1, 0] in ("cage_only", "unknown") and v[1, 1] in ("grasp", "unknown")
     assert v[2, 1] in ("cage_only", "unknown")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["points"] == 6 and sum(summary["verdict_counts"].values()) == 6
+    # plain xarray, no cagejax: the same dims, coordinates, codes and their names, no warning
+    plain = plain_xarray(out)
+    assert plain["dims"] == ["width", "pad_thickness"] and plain["sizes"] == {"width": 3, "pad_thickness": 2}
+    assert plain["coords"] == {"width": [0.044, 0.047, 0.053], "pad_thickness": [0.002, 0.005]}
+    assert plain["verdict"] == ds["verdict"].values.tolist() and plain["dtype"] == "int8"
+    assert plain["flag_meanings"].split() == list(VERDICTS) and plain["flag_values"] == list(range(len(VERDICTS)))
+    assert plain["verdicts"] == list(VERDICTS) and plain["data_vars"] == sorted(FIELDS)
+
+
+def test_interrupted_chunk_is_not_finished_and_resume_computes_only_the_rest(tmp_path, monkeypatch, capsys):
+    """A sweep interrupted in the middle of a chunk's writes (some fields stored, then Ctrl-C) leaves
+    that chunk unfinished: no marker, its verdicts still not computed when plain xarray reads the
+    store. The same command then computes only the chunks without a marker and ends with the
+    arrays of an uninterrupted sweep. Each chunk is one zarr chunk of every variable."""
+    import zarr
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"width": [0.044, 0.047, 0.053], "pad_thickness": [0.002, 0.005]}, grid=(32, 32, 16))
+    out = tmp_path / "run"
+    cmd = ["sweep", path, "--out", str(out), "--quiet", "--chunk", "2"]    # blocks of 1 x 2: three chunks
+    writes = []
+    real_setitem = zarr.Array.__setitem__
+
+    def interrupting(self, key, value):
+        if self.basename in FIELDS:                 # not the coordinates written when the store is made
+            writes.append(self.basename)
+        if len(writes) == len(FIELDS) + 5:          # chunk 0 stored; chunk 1: four fields, Ctrl-C in the fifth
+            raise KeyboardInterrupt
+        real_setitem(self, key, value)
+
+    monkeypatch.setattr(zarr.Array, "__setitem__", interrupting)
+    assert cli.main(cmd) == 130
+    monkeypatch.setattr(zarr.Array, "__setitem__", real_setitem)
+    assert "verdict" in writes[:len(FIELDS)] and "verdict" not in writes[len(FIELDS):]
+    _, spec, _ = load_sweep(path)
+    assert SweepStore(str(out), spec, 2).finished() == {0} and not (out / "summary.json").exists()
+    half = stored(out)
+    assert np.all(half["verdict"][1:] == NOT_COMPUTED) and np.all(half["verdict"][0] >= 0)
+    assert np.all(half["grasp"][1] != NOT_COMPUTED)               # chunk 1 was half written
+    assert plain_xarray(out)["verdict"][1] == [NOT_COMPUTED] * 2
+
+    written = []
+    real_write = SweepStore.write_chunk
+    monkeypatch.setattr(SweepStore, "write_chunk", lambda self, i, rows: (written.append(i), real_write(self, i, rows)))
+    assert cli.main(cmd) == 0
+    assert written == [1, 2] and json.loads((out / "summary.json").read_text())["resumed_chunks"] == 1
+    scene, spec, _ = load_sweep(path)
+    uninterrupted = sweep(scene, spec, chunk_size=2)
+    resumed = stored(out)
+    for f in FIELDS:
+        assert np.array_equal(resumed[f], uninterrupted[f], equal_nan=True), f
+    meta = json.loads((out / "results.zarr" / "verdict" / "zarr.json").read_text())
+    assert meta["chunk_grid"]["configuration"]["chunk_shape"] == [1, 2] == list(block_shape(spec.shape, 2))
+    assert meta["dimension_names"] == ["width", "pad_thickness"]
+    assert sorted(os.listdir(out / "results.zarr" / "verdict" / "c")) == ["0", "1", "2"]
+
+
+def test_a_store_of_the_old_flat_layout_is_refused(tmp_path, monkeypatch, capsys):
+    """A results directory written before the store kept the sweep's shape (flat arrays, no
+    dimension names): reading it or resuming into it is exit 2 with one line that says so."""
+    import zarr
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = config(tmp_path, {"width": [0.044, 0.047]})
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "done").mkdir()
+    (out / "config.yaml").write_text(open(path).read())
+    (out / "store.json").write_text(json.dumps({"fingerprint": "0123456789abcdef", "chunk_size": 8,
+                                                "axes": ["width"], "shape": [2], "versions": {}}))
+    g = zarr.open_group(str(out / "results.zarr"), mode="w")
+    for f in FIELDS:
+        g.create_array(f, shape=(2,), chunks=(8,), dtype="f8")
+    g.create_array("axis_width", shape=(2,), chunks=(2,), dtype="f8")
+    for argv in (["plot", str(out)], ["verify", str(out)], ["sweep", path, "--out", str(out), "--quiet"]):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert "older cagejax" in err and str(out) in err and "--overwrite" in err and "\n" not in err, argv
+    with pytest.raises(StoreError, match="older cagejax"):
+        cagejax.load(str(out))
 
 
 def test_changed_config_is_refused_then_overwritten(tmp_path, monkeypatch, capsys):
@@ -115,9 +251,8 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     subprocess.run(cmd + ["--out", str(full)], env=env, check=True, capture_output=True)
     resumed = json.loads((killed / "summary.json").read_text())
     assert resumed["resumed_chunks"] >= n_before
-    _, spec, _ = load_sweep(path)
-    a, b = SweepStore(str(killed), spec, 2).arrays(), SweepStore(str(full), spec, 2).arrays()
-    for f in a:
+    a, b = stored(killed), stored(full)
+    for f in FIELDS:
         assert np.array_equal(a[f], b[f], equal_nan=True), f
 
 
@@ -127,7 +262,6 @@ def test_sharded_sweep_gives_the_arrays_of_one_device(tmp_path):
     path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 7}}, grid=(32, 32, 16))
     base = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     base["CAGEJAX_CACHE_DIR"] = str(tmp_path / "cache")
-    _, spec, _ = load_sweep(path)
     arrays = {}
     for n in (1, 2):
         env = dict(base, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
@@ -135,7 +269,7 @@ def test_sharded_sweep_gives_the_arrays_of_one_device(tmp_path):
         subprocess.run([sys.executable, "-m", "cagejax.cli", "sweep", path, "--quiet", "--out", str(out)],
                        env=env, check=True, capture_output=True)
         assert json.loads((out / "summary.json").read_text())["devices"] == n
-        arrays[n] = SweepStore(str(out), spec, 8).arrays()
+        arrays[n] = stored(out)
     assert set(arrays[1]) == set(arrays[2])
     for f in arrays[1]:
         assert np.array_equal(arrays[1][f], arrays[2][f], equal_nan=True), f
@@ -178,9 +312,8 @@ def test_two_processes_share_a_sweep(tmp_path):
     assert [p.returncode for p in procs] == [0, 0], outputs
     summary = json.loads((tmp_path / "two" / "summary.json").read_text())
     assert summary["processes"] == 2 and "points" in outputs[0] and "points" not in outputs[1]
-    _, spec, _ = load_sweep(path)
-    a, b = SweepStore(str(tmp_path / "one"), spec, 2).arrays(), SweepStore(str(tmp_path / "two"), spec, 2).arrays()
-    for f in a:
+    a, b = stored(tmp_path / "one"), stored(tmp_path / "two")
+    for f in FIELDS:
         assert np.array_equal(a[f], b[f], equal_nan=True), f
 
 
@@ -203,6 +336,9 @@ def test_candidates_are_deep_in_the_region_and_controls_just_outside(tmp_path, m
         assert r["verdict"] in ("cage_only", "not_caged") and 0.050 <= float(r["width"]) <= 0.056
     summary = json.loads((out / "summary.json").read_text())
     assert summary["candidates"][0]["width"] == float(cand[0]["width"])
+    plain = plain_xarray(out)                          # one swept parameter: one dim
+    assert plain["dims"] == ["width"] and len(plain["coords"]["width"]) == 27
+    assert plain["verdict"] == cagejax.load(str(out))["verdict"].values.tolist()
 
 
 def test_check_also_refuses_a_bad_sweep_key(tmp_path, capsys, monkeypatch):
