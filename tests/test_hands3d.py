@@ -128,6 +128,7 @@ def test_finger_hand_validation_names_the_key():
     with pytest.raises(ParamError) as e:
         FingerHand.from_params({"theta2": 0.0}, prefix="hand.params.")
     assert e.value.key == "hand.params.theta1"
+    _finger(theta1=math.pi, theta2=-math.pi / 2)          # the ends of the range are allowed
 
 
 def test_finger_hand_params_round_trip():
@@ -232,7 +233,7 @@ def test_u_gripper_vmap_over_width():
 # --- primitives (3D) -----------------------------------------------------------------------------
 
 def _shell_with_hole(A=0.03, w=0.004, a=0.022, s=0.0):
-    """ORACLES-style cubic shell of rigid plates (inner half-size A, wall w) with a square hole of side
+    """A cubic shell of rigid plates (inner half-size A, wall w) with a square hole of side
     a in the +z wall, optionally lined with soft plates s thick."""
     m = A + w / 2                      # wall mid-plane
     h = A + w                          # outer half-size
@@ -301,6 +302,7 @@ def test_primitives_params_round_trip_and_sweep_paths():
     # the sweep's replacement: params() plus one dotted key
     swept = Primitives3D.from_params({**hand.params(), "rigid.1.torus.minor_radius": 0.008})
     assert float(swept.rigid_parts().tori[0, 7]) == pytest.approx(0.008)
+    assert hand.value("rigid.1.torus.minor_radius") == 0.005 and hand.value("soft") == hand.params()["soft"]
     moved = hand.with_value("soft.0.sphere.center.2", 0.05)
     np.testing.assert_allclose(np.asarray(moved.soft_parts().spheres[0]), [0.01, 0, 0.05, 0.02], rtol=1e-6)
     assert jax.tree_util.tree_structure(moved) == jax.tree_util.tree_structure(hand)   # stackable by a sweep
@@ -423,3 +425,23 @@ def test_primitives_2d_traceable():
     np.testing.assert_allclose(np.asarray(f(jnp.array([0.001, 0.004])))[:, 0], [[0, 0.01, 0.001, 0.01],
                                                                                  [0, 0.01, 0.004, 0.01]], atol=1e-7)
     assert isinstance(hand.rigid_parts(), Parts)
+
+
+def test_primitives_2d_copy_of_a_gripper_checks_alike():
+    """The engine takes a primitives hand like any family: a copy of the parallel gripper's parts gives
+    the gripper's verdict and measures."""
+    from cagejax import GridSpec, Scene, check
+    from cagejax.hands import HANDS
+    from cagejax.shapes import SHAPES
+    gripper = HANDS["parallel_gripper"].from_params({"width": 0.045})
+
+    def rows(parts):
+        return [{"box": {"center": [float(b[0]), float(b[1])], "half_size": [float(b[2]), float(b[3])]}}
+                for b, on in zip(np.asarray(parts.boxes), np.asarray(parts.box_active)) if on]
+
+    copy = Primitives.from_params({"rigid": rows(gripper.rigid_parts()), "soft": rows(gripper.soft_parts())})
+    grid = GridSpec(resolution=(32, 32, 16), coarse_levels=1, max_refinements=2)
+    disc = SHAPES["disc"].from_params({"radius": 0.02})
+    a, b = (check(Scene(shape=disc, pose=(0.0, 0.027, 0.0), hand=h, grid=grid)) for h in (gripper, copy))
+    assert a.verdict == b.verdict
+    assert (a.escape_clearance, a.deformation_depth) == (b.escape_clearance, b.deformation_depth)

@@ -230,6 +230,16 @@ class PrimitiveHand:
                 paths.extend([base] if size == 1 else [f"{base}.{j}" for j in range(size)])
         return paths
 
+    def value(self, name: str):
+        """``rigid`` or ``soft`` as in :meth:`params`, or the number at a dotted path (as a float)."""
+        if name in LISTS:
+            return self.params()[name]
+        paths = self.sweepable_paths()
+        if name not in paths:
+            raise ParamError(name, None, "is not a number inside the lists; a path is LIST.INDEX.KIND.FIELD"
+                             "[.COMPONENT], e.g. rigid.0.box.center.2")
+        return _shortest(np.asarray(self.values)[paths.index(name)])
+
     def with_value(self, path: str, value: float, prefix: str = ""):
         """The hand with the number at ``path`` replaced (checked like ``from_params``)."""
         return type(self).from_params({**self.params(), path: value}, prefix)
@@ -310,6 +320,3 @@ class Primitives(PrimitiveHand, Hand):
     def soft_parts(self) -> Parts:
         """The ``soft`` list, as for :meth:`rigid_parts`."""
         return self._parts("soft")
-
-    def value(self, name: str):
-        return self.params()[name]

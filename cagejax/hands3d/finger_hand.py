@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+import numpy as np
 
 from ..geometry.parts3d import Parts3D
 from ..spec import Param, ParamError
@@ -81,8 +82,8 @@ class FingerHand(Hand3D):
         if self.fingers not in (2, 3):
             raise ParamError(prefix + "fingers", self.fingers, "must be 2 or 3")
         lo, hi = ANGLE_RANGE
-        for key in ("theta1", "theta2"):
-            if not lo <= v(key) <= hi:
+        for key in ("theta1", "theta2"):      # compared in float32, as stored: theta = pi is allowed
+            if not np.float32(lo) <= np.asarray(getattr(self, key), np.float32) <= np.float32(hi):
                 raise ParamError(prefix + key, v(key), f"must be an angle in [-pi/2, pi] = [{lo:.6g}, {hi:.6g}] rad")
         reach = v("base_radius") + v("link_depth") / 2
         if not reach <= v("palm_radius"):

@@ -85,6 +85,3 @@ class Primitives3D(PrimitiveHand, Hand3D):
     def soft_parts(self) -> Parts3D:
         """The ``soft`` list, as for :meth:`rigid_parts`."""
         return self._parts("soft")
-
-    def value(self, name: str):
-        return self.params()[name]
