@@ -20,8 +20,10 @@ from cagejax.poses import (
     motion_bound,
     quat_angle,
     quat_multiply,
+    rotation_between,
     rotation_cells,
     rotation_distance,
+    rotation_from_z,
     uniform_covering_figure,
 )
 
@@ -115,6 +117,16 @@ def test_quat_angle_matches_the_matrix_angle():
     angle = np.arccos(np.clip((tr - 1) / 2, -1, 1))
     close(quat_angle(p, q), angle, 2e-3)
     close(rotation_distance(p, q), angle, 2e-3)
+
+
+def test_gradients_finite_at_the_singular_points():
+    q = jnp.array([[1.0, 0.0, 0.0, 0.0], [0.3, -0.1, 0.5, 0.8]])
+    g = jax.grad(lambda x: jnp.sum(quat_angle(x, q)))(q)  # at distance 0
+    assert np.all(np.isfinite(np.asarray(g)))
+    g = jax.grad(lambda x: jnp.sum(SE3.from_pos_quat(jnp.zeros(3), x) @ jnp.ones(3)))(q)
+    assert np.all(np.isfinite(np.asarray(g)))
+    g = jax.grad(lambda t: jnp.sum(SE2.from_xytheta(t).inverse() @ jnp.ones(2)))(jnp.zeros(3))
+    assert np.all(np.isfinite(np.asarray(g)))
 
 
 def test_float64_stays_float64():
@@ -413,3 +425,81 @@ def test_symmetry_zones_partition(sides, order):
     inside = rep
     assert np.all(zones.may_meet_zone(cells, level, cells.locate(level, inside)))
     assert np.mean(zones.may_meet_zone(cells, level, cells.all_cells(level))) * order < 2.0
+
+
+def test_fold_is_exact_for_half_turn_groups():
+    zones = SymmetryZones.of(cuboid_symmetry((0.1, 0.2, 0.3)))
+    assert zones.preserves_grid and not SymmetryZones.of(cuboid_symmetry((0.2, 0.2, 0.3))).preserves_grid
+    cells = rotation_cells()
+    level = 2
+    allc = cells.all_cells(level)
+    folded = zones.fold(cells, level, allc)
+    zone_set = set(map(tuple, zones.zone_cells(cells, level)))
+    assert set(map(tuple, folded)) == zone_set
+    np.testing.assert_array_equal(zones.fold(cells, level, folded), folded)
+    # the folded cell is the image of the whole cell: its corners are the cell's corners times g
+    j = zones.cell_zone(cells, level, allc)
+    with jax.enable_x64(True):
+        moved = np.asarray(quat_multiply(cells.corners(level, allc), zones.group[j][:, None, :]))
+    target = cells.corners(level, folded)
+
+    def canon(v):
+        v = np.where(np.take_along_axis(v, np.argmax(np.abs(v) > 1e-9, -1)[..., None], -1) < 0, -v, v)
+        return np.sort(np.round(v, 9).view([("", v.dtype)] * 4)[..., 0], axis=-1)
+
+    np.testing.assert_array_equal(canon(moved), canon(target))
+
+
+def test_ball_and_image_covers():
+    cells = rotation_cells()
+    rng = np.random.default_rng(15)
+    level = 3
+    for _ in range(4):
+        centre = random_quats(rng, 1)[0]
+        radius = rng.uniform(0.05, 0.5)
+        cover = set(map(tuple, cells.cells_meeting_ball(level, centre, radius)))
+        axis = rng.normal(size=(3000, 3))
+        angle = radius * rng.uniform(0, 1, 3000) ** (1 / 3)
+        with jax.enable_x64(True):
+            from cagejax.poses import quat_from_axis_angle
+
+            q = np.asarray(quat_multiply(centre, quat_from_axis_angle(axis, angle)))
+        assert rotation_distance(q, centre).max() <= radius + 1e-12
+        assert set(map(tuple, cells.locate(level, q))) <= cover
+        # not grossly more than the ball: a cover of cells of radius r holds at most ~((R + 2r)/r)^3 cells
+        r = cells.max_radius(level)
+        assert len(cover) <= 8 * ((radius + 2 * r) / (0.5 * r)) ** 3
+    zones = SymmetryZones.of(cuboid_symmetry((0.3, 0.3, 0.3)))
+    for cell in cells.all_cells(level)[rng.choice(cells.count(level), 5, replace=False)]:
+        j = rng.integers(zones.order)
+        cover = set(map(tuple, zones.image_cover(cells, level, cell, j)))
+        with jax.enable_x64(True):
+            images = np.asarray(quat_multiply(cells.sample(level, cell, rng, 500), zones.group[j]))
+        assert set(map(tuple, cells.locate(level, images))) <= cover
+
+
+def test_direction_cells_pose_a_body_of_revolution():
+    """A body of revolution about z, its axis direction in a direction cell of radius β: each direction
+    of the cell is reached from the centre's pose by a turn of at most β, so the motion bound with α = β
+    holds for the poses of the whole cell."""
+    cells = direction_cells()
+    rng = np.random.default_rng(16)
+    level = 2
+    for cell in cells.all_cells(level)[rng.choice(cells.count(level), 8, replace=False)]:
+        c = cells.centre(level, cell)
+        beta = float(cells.radius(level, cell))
+        v = np.concatenate([cells.sample(level, cell, rng, 200), cells.corners(level, cell)])
+        rho = 0.7
+        pts = _points_within(rng, 200, rho, 3)
+        with jax.enable_x64(True):
+            centre_pose = rotation_from_z(c)
+            poses = quat_multiply(rotation_between(c, v), centre_pose)
+            np.testing.assert_allclose(np.asarray(SE3.from_pos_quat(np.zeros(3), poses) @ np.array([0.0, 0, 1])), v, atol=1e-12)
+            moved = np.asarray(SE3.from_pos_quat(np.zeros(3), poses[:, None]) @ pts)
+            at_centre = np.asarray(SE3.from_pos_quat(np.zeros(3), centre_pose) @ pts)
+        assert np.linalg.norm(moved - at_centre, axis=-1).max() <= motion_bound(np.zeros(3), beta, rho) + 1e-12
+    with jax.enable_x64(True):
+        for d in ([0.0, 0, 1], [0.0, 0, -1], [1.0, 0, 0], [0.3, -0.2, -0.9]):
+            d = np.asarray(d) / np.linalg.norm(d)
+            q = rotation_from_z(d)
+            np.testing.assert_allclose(np.asarray(SE3.from_pos_quat(np.zeros(3), q) @ np.array([0.0, 0, 1])), d, atol=1e-12)

@@ -13,6 +13,8 @@ from .se3 import (
     quat_normalize,
     quat_rotate,
     quat_to_matrix,
+    rotation_between,
+    rotation_from_z,
 )
 from .so3_cells import RADIUS_MARGIN, CubeSurfaceCells, direction_cells, rotation_cells, uniform_covering_figure
 from .symmetry import SymmetryZones, cuboid_symmetry, generate_group, rotation_distance
@@ -22,5 +24,5 @@ __all__ = [
     "motion_bound", "rotation_cells", "direction_cells", "uniform_covering_figure",
     "cuboid_symmetry", "generate_group", "rotation_distance",
     "quat_angle", "quat_conjugate", "quat_from_axis_angle", "quat_multiply", "quat_normalize",
-    "quat_rotate", "quat_to_matrix",
+    "quat_rotate", "quat_to_matrix", "rotation_between", "rotation_from_z",
 ]

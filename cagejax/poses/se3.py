@@ -88,6 +88,30 @@ def quat_angle(p, q):
     return 2 * jnp.arctan2(_safe_norm(r[..., 1:]), jnp.abs(r[..., 0]))
 
 
+def rotation_between(a, b):
+    """The shortest rotation (unit quaternion) taking the direction ``a[..., 3]`` to ``b[..., 3]``: by the
+    angle ``∠(a, b)`` about ``a × b``; for opposite directions a half turn about an axis ⟂ ``a``."""
+    a, b = jnp.broadcast_arrays(jnp.asarray(a), jnp.asarray(b))
+    a = a / _safe_norm(a, keepdims=True)
+    b = b / _safe_norm(b, keepdims=True)
+    # q = (1 + a·b, a × b) normalised is the half-angle form of the rotation a → b
+    w = 1 + jnp.sum(a * b, -1, keepdims=True)
+    v = jnp.cross(a, b)
+    # a → −a: a half turn about the coordinate axis least aligned with a, made ⟂ a
+    e = jnp.eye(3, dtype=a.dtype)[jnp.argmin(jnp.abs(a), -1)]
+    perp = jnp.cross(a, e)
+    opposite = w[..., 0] < 1e-6
+    q = jnp.where(opposite[..., None], jnp.concatenate([jnp.zeros_like(w), perp], -1), jnp.concatenate([w, v], -1))
+    return quat_normalize(q)
+
+
+def rotation_from_z(direction):
+    """The shortest rotation taking the z axis to ``direction[..., 3]`` (the pose of a body of revolution
+    about z whose axis points along ``direction``)."""
+    d = jnp.asarray(direction)
+    return rotation_between(jnp.broadcast_to(jnp.asarray([0, 0, 1], d.dtype), d.shape), d)
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class SE3:

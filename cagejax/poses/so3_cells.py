@@ -322,6 +322,30 @@ class CubeSurfaceCells:
                 found |= common
         return np.array(sorted(found), np.int64).reshape(-1, self.dim)
 
+    def cells_meeting_ball(self, level: int, centre, radius: float) -> np.ndarray:
+        """A cover of the closed geodesic ball of ``radius`` (rad) about the unit vector ``centre``: every
+        cell at ``level`` whose closure meets it, plus possibly a few more, sorted ``[M, dim]``.
+
+        Breadth-first from the cell holding ``centre`` through touching cells, keeping those whose centre
+        is within ``radius`` + their own radius (necessary for meeting the ball). The cells that do meet the
+        ball cover a connected set, so they are reached through one another: none is missed."""
+        centre = np.asarray(centre, np.float64)
+        start = tuple(int(x) for x in self.locate(level, centre))
+        seen, keep, frontier = {start}, [start], [start]
+        while frontier:
+            nxt = []
+            for cell in frontier:
+                for t in map(tuple, self.touching(level, np.array(cell))):
+                    if t in seen:
+                        continue
+                    seen.add(t)
+                    arr = np.array(t)
+                    if self.distance(self.centre(level, arr), centre) <= radius + self.radius(level, arr):
+                        keep.append(t)
+                        nxt.append(t)
+            frontier = nxt
+        return np.array(sorted(keep), np.int64).reshape(-1, self.dim)
+
     def sample(self, level: int, cells, rng: np.random.Generator, count: int) -> np.ndarray:
         """``count`` random unit vectors in each closed cell (uniform in the equi-angular parameter),
         ``[..., count, dim]``."""
@@ -342,7 +366,12 @@ def rotation_cells(base: int = 1) -> CubeSurfaceCells:
 def direction_cells(base: int = 1, flip: bool = False) -> CubeSurfaceCells:
     """Cells of S² (axis directions of a body of revolution): the cube-sphere, 6 faces,
     ``count(L) = 6·(base·2^L)²``; with ``flip`` (``v ~ −v``, a body also symmetric across its mid-plane)
-    the 3 faces of the projective plane, half as many cells. Distance = angle between directions."""
+    the 3 faces of the projective plane, half as many cells. Distance = angle between directions.
+
+    For a body of revolution about its z axis, the pose of direction ``v`` is ``rotation_from_z(v)`` (any
+    turn about the axis places the same set). Every direction ``v'`` of a cell of radius ``β`` about ``c``
+    is reached from the centre's pose by a rotation by ``∠(c, v') ≤ β`` (the shortest turn ``c → v'``), so
+    the cell's motion bound uses ``α = β``."""
     return CubeSurfaceCells(dim=3, antipodal=flip, factor=1.0, base=base)
 
 

@@ -128,6 +128,26 @@ class SymmetryZones:
         allc = cells.all_cells(level)
         return allc[self.cell_zone(cells, level, allc) == 0]
 
+    @property
+    def preserves_grid(self) -> bool:
+        """Whether every element is one of ±1, ±i, ±j, ±k (the identity and the half turns about x, y, z):
+        right multiplication by those permutes and negates the quaternion's components, an isometry that
+        maps the quaternion cube, and every level's cells, onto cells. Then :meth:`fold` is exact."""
+        return bool(np.all(np.isclose(np.max(np.abs(self.group), axis=-1), 1.0)))
+
+    def fold(self, cells: CubeSurfaceCells, level: int, index) -> np.ndarray:
+        """For each cell, the cell of the canonical zone that holds the canonical image of its centre
+        (``centre·g_j``, ``j`` = the centre's zone). With :attr:`preserves_grid` it is exactly the image
+        ``cell·g_j`` (same poses up to the symmetry); otherwise use :meth:`image_cover` for a sound cover."""
+        return cells.locate(level, self.canonical(cells.centre(level, index)))
+
+    def image_cover(self, cells: CubeSurfaceCells, level: int, cell, j: int) -> np.ndarray:
+        """Cells at ``level`` that together cover the image ``cell·g_j`` of one cell ``[4]`` (which need not be
+        a cell when the group does not preserve the grid): the cover of the ball of the cell's radius
+        about ``centre·g_j`` (right multiplication is an isometry, so the image lies in that ball)."""
+        c = cells.centre(level, cell)
+        return cells.cells_meeting_ball(level, _qmul(c, self.group[j]), float(cells.radius(level, cell)))
+
     def may_meet_zone(self, cells: CubeSurfaceCells, level: int, index) -> np.ndarray:
         """Conservative: False only for cells that certainly hold no rotation of the canonical zone."""
         c = cells.centre(level, index)
