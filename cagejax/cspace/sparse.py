@@ -1,0 +1,751 @@
+"""A sparse, lazily evaluated, anisotropically refined certified engine for the caging check.
+
+The dense engine evaluates whole grids and halves every axis at once. This one keeps a tree of
+*cells*: a cell is a level per axis (an integer tuple) and an integer index per axis; a cell is split
+only along the axes that matter for it, and only cells the answer depends on are ever evaluated.
+
+Pipeline of :func:`check_sparse` (one scene, hand frame, same certificate as the dense engine):
+
+1. ``q_obj ∈ Cfree`` by a point certificate: the clearance bounds of the zero-size cell at ``q_obj``,
+   with finer boundary samples until decided or the interval ``[lower, upper]`` is narrower than
+   ``tolerance``.
+2. A lazy flood from the cells containing ``q_obj`` over ``K⁺`` (cells not certainly blocked by the
+   rigid parts, ``upper >= 0``, count as passable): the leaves next to the flood that were never
+   evaluated are evaluated in one batch per round of the flood, then the flood goes on. *Distant*
+   cells (their translation box farther than the object's circumradius ρ from the bounding box of
+   every hand part) are certainly free and certainly outside the hand: they are not evaluated, and the
+   flood stops there.
+3. ``K⁺`` reaching no distant cell ⇒ certainly caged. The certainly free cells joined to ``q_obj``
+   (``K⁻``) reaching one ⇒ certainly escapes (that chain of cells is the witness). The soft condition
+   on the same cells: certain if every cell of ``K⁺`` is certainly blocked by rigid ∪ soft parts,
+   certainly false if a cell of ``K⁻`` is certainly free of them.
+4. Otherwise the boundary cells of ``K⁺`` are refined: each along the terms that dominate its
+   uncertainty ``δ + h/2`` (the translation half-diagonal → split x and/or y; the rotation term
+   ``2ρ·sin(α/2)`` → split θ; the sample spacing ``h/2`` → re-evaluate with finer boundary samples),
+   and the flood is redone on the new leaves (evaluating only cells it reaches). Repeat until each
+   condition is certain, or its certified interval (below) is narrower than ``tolerance``, or the
+   finest level / the caps are hit (then ``unknown``, saying which condition and why).
+
+**Certified intervals** (m). Interference: the clearance at ``q_obj``. Escape: the bottleneck
+(max over paths to the distant set of the least clearance along the path) of the lower-bound field
+over ``K⁺`` bounds the true escape clearance from below (each cell path is a continuous path), the
+bottleneck of the upper-bound field bounds it from above (a continuous path passes through a chain of
+face-adjacent closed cells, each holding one of its points); caged iff it is negative. Deformation
+depth ``-max c'`` over the component of ``q_obj``: between ``-max_{K⁺} upper'`` and
+``-max_{K⁻} lower'``; the soft condition holds iff it is positive.
+
+Everything that knows the pose space (how many axes, which are translations, which wrap, how far a
+rotation moves a point) lives in :class:`PlanarCells`; the tree, the flood and the refinement only
+use its interface, so another pose space can replace it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+
+from . import clearance as _cl
+
+LOWER_R, NOMINAL_R, UPPER_R, LOWER_S, NOMINAL_S, UPPER_S = range(6)   # rows of the bounds
+
+
+# --------------------------------------------------------------------------------------------------
+# the pose space: axes, levels, motion bound
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanarCells:
+    """Cells of SE(2) restricted to a box: translations ``x, y`` (m) and, unless the object has
+    continuous rotational symmetry, ``θ`` (rad) over one symmetry period, periodic.
+
+    ``lower``: the box's lower corner ``[d]``; ``root_width``: the width of a root cell per axis;
+    ``root_shape``: root cells per axis; ``max_level``: the finest level per axis (a cell at level
+    ``l`` along an axis is ``root_width / 2^l`` wide there); ``radius``: ρ, the object's circumradius
+    about its origin (m). Cell boxes are also expressed in integer *units* of the finest level
+    (``2^max_level`` units per root cell), which the tree uses for exact face tests."""
+    lower: tuple[float, ...]
+    root_width: tuple[float, ...]
+    root_shape: tuple[int, ...]
+    periodic: tuple[bool, ...]
+    max_level: tuple[int, ...]
+    radius: float
+    translation_axes: int = 2
+
+    @classmethod
+    def from_grid(cls, grid, radius: float, max_level: int) -> "PlanarCells":
+        """Root cells = the cells of ``grid`` (a :class:`cagejax.cspace.grid.Grid`)."""
+        return cls(tuple(float(v) for v in grid.lower), tuple(float(v) for v in grid.cell_size),
+                   tuple(int(n) for n in grid.shape), tuple(bool(p) for p in grid.periodic),
+                   (int(max_level),) * grid.ndim, float(radius), grid.translation_axes)
+
+    @property
+    def ndim(self) -> int:
+        return len(self.root_shape)
+
+    def units_per_root(self) -> np.ndarray:
+        return np.array([1 << m for m in self.max_level], np.int64)
+
+    def total_units(self) -> np.ndarray:
+        return np.asarray(self.root_shape, np.int64) * self.units_per_root()
+
+    def unit_size(self) -> np.ndarray:
+        """Size of one unit per axis (m or rad)."""
+        return np.asarray(self.root_width) / self.units_per_root()
+
+    def cell_units(self, level: np.ndarray) -> np.ndarray:
+        """Width of cells at ``level[..., d]`` in units."""
+        return np.left_shift(1, np.asarray(self.max_level) - level).astype(np.int64)
+
+    def half_widths(self, level: np.ndarray) -> np.ndarray:
+        return 0.5 * np.asarray(self.root_width) / np.left_shift(1, np.asarray(level, np.int64))
+
+    def centres(self, level: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Cell centres ``[N, d]`` (m, m, rad)."""
+        hw = self.half_widths(level)
+        return np.asarray(self.lower) + (2 * np.asarray(index, np.float64) + 1) * hw
+
+    def motion_terms(self, level: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(translation, rotation)`` terms of the motion bound of cells at ``level[N, d]`` (m): the
+        translation half-diagonal, and ``2ρ·sin(α/2)`` for a θ half-width α (the chord a point at
+        radius ρ sweeps turning by α; ``2ρ`` once α reaches π). ``δ`` = their sum."""
+        hw = self.half_widths(level)
+        t = self.translation_axes
+        trans = np.sqrt(np.sum(hw[..., :t] ** 2, -1))
+        if self.ndim == t:
+            return trans, np.zeros_like(trans)
+        alpha = np.minimum(np.sum(hw[..., t:], -1), math.pi)
+        return trans, 2.0 * self.radius * np.sin(0.5 * alpha)
+
+    def volume(self, level: np.ndarray) -> np.ndarray:
+        """Cell volumes (m² or m²·rad)."""
+        return np.prod(2 * self.half_widths(level), -1)
+
+    def translation_box(self, level, index) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corners ``[N, t]`` of the cells' translation boxes (m)."""
+        hw = self.half_widths(level)[..., :self.translation_axes]
+        c = self.centres(level, index)[..., :self.translation_axes]
+        return c - hw, c + hw
+
+    def split_choice(self, level: np.ndarray, half_spacing: np.ndarray, spacing_capped: np.ndarray) -> np.ndarray:
+        """Which terms to refine for cells at ``level[N, d]`` with boundary-sample term
+        ``half_spacing[N]`` (= h/2, m): ``[N, d + 1]`` booleans, one per axis (split it) and last the
+        sample spacing (halve it). A term is refined when it is at least half the largest refinable
+        term; x and y are split as a pair, each only when its half-width is at least half the other's.
+        Axes at ``max_level`` and spacings at their finest are not refinable; a row of False =
+        nothing left to refine."""
+        level = np.asarray(level)
+        n, d = level.shape
+        t = self.translation_axes
+        trans, rot = self.motion_terms(level)
+        can = level < np.asarray(self.max_level)
+        can_t = np.all(can[:, :t], 1)
+        terms = np.stack([np.where(can_t, trans, -np.inf),
+                          np.where(np.all(can[:, t:], 1) if d > t else False, rot, -np.inf),
+                          np.where(spacing_capped, -np.inf, half_spacing)], 1)
+        top = np.max(terms, 1)
+        pick = (terms >= 0.5 * top[:, None]) & np.isfinite(terms) & (top[:, None] > 0)
+        out = np.zeros((n, d + 1), bool)
+        hw = self.half_widths(level)[:, :t]
+        wide = hw >= 0.5 * np.max(hw, 1, keepdims=True)
+        out[:, :t] = pick[:, :1] & wide
+        if d > t:
+            out[:, t:d] = pick[:, 1:2]
+        out[:, d] = pick[:, 2]
+        return out
+
+
+# --------------------------------------------------------------------------------------------------
+# the tree of cells
+
+
+class _Tree:
+    """Growable arrays of cells (host side). Root cells are ids ``0 … R-1`` in C order of the root
+    grid; children of a split cell are contiguous ids. Leaves are cells without children."""
+
+    def __init__(self, space: PlanarCells):
+        self.space = space
+        d = space.ndim
+        roots = int(np.prod(space.root_shape))
+        cap = max(1024, 2 * roots)
+        self.n = roots
+        self.level = np.zeros((cap, d), np.int16)
+        self.index = np.zeros((cap, d), np.int64)
+        self.index[:roots] = np.stack(np.unravel_index(np.arange(roots), space.root_shape), -1)
+        self.lo = np.zeros((cap, d), np.int64)       # box in units of the finest level: [lo, hi)
+        self.hi = np.zeros((cap, d), np.int64)
+        self.lo[:roots] = self.index[:roots] * space.units_per_root()
+        self.hi[:roots] = self.lo[:roots] + space.units_per_root()
+        self.child = np.full(cap, -1, np.int64)
+        self.nchild = np.zeros(cap, np.int64)
+        self.bounds = np.full((cap, 6), np.nan, np.float32)
+        self.step = np.zeros(cap, np.int16)          # sample-spacing step of the cell: h = h0 / 2^step
+        self.evaluated = np.zeros(cap, bool)
+        self.distant = np.zeros(cap, bool)
+        self.queried = np.zeros(cap, bool)           # face neighbours listed in the edge set
+
+    def _grow(self, need: int) -> None:
+        cap = len(self.child)
+        if need <= cap:
+            return
+        new = max(need, 2 * cap)
+        for name, fill in (("level", 0), ("index", 0), ("lo", 0), ("hi", 0), ("child", -1), ("nchild", 0), ("bounds", np.nan),
+                           ("step", 0), ("evaluated", False), ("distant", False), ("queried", False)):
+            a = getattr(self, name)
+            b = np.full((new,) + a.shape[1:], fill, a.dtype)
+            b[:cap] = a
+            setattr(self, name, b)
+
+    def leaf(self, ids) -> np.ndarray:
+        return self.child[ids] < 0
+
+    def box_units(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        return self.lo[ids], self.hi[ids]
+
+    def split(self, ids: np.ndarray, axes: np.ndarray) -> np.ndarray:
+        """Split cells ``ids`` along ``axes[N, d]`` (booleans, at least one per row); returns the new
+        leaves. Children inherit the parent's sample-spacing step."""
+        out = []
+        d = self.space.ndim
+        codes = axes.astype(np.int64) @ (1 << np.arange(d))
+        for code in np.unique(codes):
+            sel = ids[codes == code]
+            mask = np.array([(code >> a) & 1 for a in range(d)], np.int64)
+            k = 1 << int(mask.sum())
+            offs = np.zeros((k, d), np.int64)
+            split_axes = np.nonzero(mask)[0]
+            for j in range(k):
+                for b, a in enumerate(split_axes):
+                    offs[j, a] = (j >> b) & 1
+            m = len(sel)
+            start = self.n
+            self._grow(start + m * k)
+            new = start + np.arange(m * k)
+            par = np.repeat(sel, k)
+            self.level[new] = self.level[par] + mask
+            self.index[new] = (self.index[par] << mask) + np.tile(offs, (m, 1))
+            self.step[new] = self.step[par]
+            w = self.space.cell_units(self.level[new])
+            self.lo[new] = self.index[new] * w
+            self.hi[new] = self.lo[new] + w
+            self.child[sel] = start + np.arange(m) * k
+            self.nchild[sel] = k
+            self.n += m * k
+            out.append(new)
+        return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+    def overlapping(self, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Leaves overlapping query boxes ``[qlo, qhi)`` (units, ``[Q, d]``, float or int), each lying
+        within the root cell ``root[Q]``: pairs ``(query, leaf)``."""
+        q = np.arange(len(root))
+        node = np.asarray(root, np.int64)
+        found_q, found_c = [], []
+        while len(q):
+            isleaf = self.child[node] < 0
+            found_q.append(q[isleaf])
+            found_c.append(node[isleaf])
+            q, node = q[~isleaf], node[~isleaf]
+            if not len(q):
+                break
+            k = self.nchild[node]
+            rep = np.repeat(np.arange(len(q)), k)
+            within = np.arange(len(rep)) - np.repeat(np.cumsum(k) - k, k)
+            cand = self.child[node][rep] + within
+            q = q[rep]
+            lo, hi = self.box_units(cand)
+            keep = np.all((lo < qhi[q]) & (qlo[q] < hi), 1)
+            q, node = q[keep], cand[keep]
+        return np.concatenate(found_q), np.concatenate(found_c)
+
+    def neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Face-adjacency pairs ``(cell, leaf)``: every leaf sharing a face (a positive-measure piece of
+        one) with each cell of ``ids`` (periodic axes wrap; none beyond the box's other faces)."""
+        sp = self.space
+        total = sp.total_units()
+        per_root = sp.units_per_root()
+        lo, hi = self.box_units(ids)
+        src, dst = [], []
+        for a in range(sp.ndim):
+            for s in (-1, 1):
+                qlo, qhi = lo.copy(), hi.copy()
+                qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
+                if sp.periodic[a]:
+                    qlo[:, a] %= total[a]
+                    ok = np.ones(len(ids), bool)
+                else:
+                    ok = (qlo[:, a] >= 0) & (qlo[:, a] < total[a])
+                qhi[:, a] = qlo[:, a] + 1
+                qlo, qhi = qlo[ok], qhi[ok]
+                root = np.ravel_multi_index(tuple((qlo // per_root).T), sp.root_shape)
+                qi, leaf = self.overlapping(qlo, qhi, root)
+                src.append(ids[ok][qi])
+                dst.append(leaf)
+        return np.concatenate(src), np.concatenate(dst)
+
+    def containing(self, point: np.ndarray) -> np.ndarray:
+        """Leaves whose closed box contains ``point[d]`` (1 to ``2^d`` of them)."""
+        sp = self.space
+        total = sp.total_units().astype(np.float64)
+        u = (np.asarray(point, np.float64) - np.asarray(sp.lower)) / sp.unit_size()
+        eps = 1e-6
+        corners = np.stack(np.meshgrid(*[[-eps, eps]] * sp.ndim, indexing="ij"), -1).reshape(-1, sp.ndim)
+        p = u[None] + corners
+        for a in range(sp.ndim):
+            if sp.periodic[a]:
+                p[:, a] = np.mod(p[:, a], total[a])
+            else:
+                p[:, a] = np.clip(p[:, a], 0.5 * eps, total[a] - 0.5 * eps)
+        root = np.ravel_multi_index(tuple(np.floor(p / sp.units_per_root()).astype(np.int64).T), sp.root_shape)
+        _, leaf = self.overlapping(p, p + 1e-9, root)
+        return np.unique(leaf)
+
+
+# --------------------------------------------------------------------------------------------------
+# graph helpers
+
+
+def _components(n: int, src: np.ndarray, dst: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Component labels (``[n]``, -1 outside ``nodes``) of the graph on the boolean mask ``nodes``
+    with undirected edges ``src``–``dst`` (edges leaving ``nodes`` dropped)."""
+    keep = nodes[src] & nodes[dst]
+    idx = np.flatnonzero(nodes)
+    local = np.full(n, -1, np.int64)
+    local[idx] = np.arange(len(idx))
+    a, b = local[src[keep]], local[dst[keep]]
+    g = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(len(idx), len(idx))).tocsr()
+    _, lab = connected_components(g, directed=False)
+    out = np.full(n, -1, np.int64)
+    out[idx] = lab
+    return out
+
+
+def _reached(n, src, dst, nodes, seeds) -> np.ndarray:
+    """Mask of the nodes joined to a seed (itself in ``nodes``) through ``nodes``."""
+    seeds = seeds[nodes[seeds]]
+    out = np.zeros(n, bool)
+    if not len(seeds):
+        return out
+    lab = _components(n, src, dst, nodes)
+    return np.isin(lab, lab[seeds]) & (lab >= 0)
+
+
+class _Graph:
+    """The face-adjacency graph on the cells of a mask (local indices ``0 … m-1``): connectivity,
+    bottlenecks, hop distances and shortest paths, all through ``scipy.sparse.csgraph``."""
+
+    def __init__(self, n: int, src: np.ndarray, dst: np.ndarray, nodes: np.ndarray):
+        self.ids = np.flatnonzero(nodes)
+        self.m = len(self.ids)
+        local = np.full(n, -1, np.int64)
+        local[self.ids] = np.arange(self.m)
+        keep = nodes[src] & nodes[dst]
+        self.a, self.b = local[src[keep]], local[dst[keep]]
+        self.local = local
+
+    def _csr(self, mask, weight=None):
+        keep = mask[self.a] & mask[self.b]
+        w = np.ones(keep.sum(), np.float64) if weight is None else weight
+        return coo_matrix((w, (self.a[keep], self.b[keep])), shape=(self.m, self.m)).tocsr()
+
+    def reached(self, mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+        """Local mask of the cells of ``mask`` joined to a seed (local ids) inside ``mask``."""
+        seeds = seeds[mask[seeds]]
+        out = np.zeros(self.m, bool)
+        if not len(seeds):
+            return out
+        _, lab = connected_components(self._csr(mask), directed=False)
+        return np.isin(lab, lab[seeds]) & mask
+
+    def bottleneck(self, mask, value, seeds, goals) -> float:
+        """Max over paths inside ``mask`` from a seed to a goal of the least ``value`` on the path
+        (-inf if none; +inf through infinite values only): a binary search over the values."""
+        if not self.reached(mask, seeds)[goals].any():
+            return -math.inf
+        cand = np.unique(value[mask & np.isfinite(value)])
+        lo, hi = -1, len(cand) - 1        # largest i with a path through value >= cand[i]
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if self.reached(mask & (value >= cand[mid]), seeds)[goals].any():
+                lo = mid
+            else:
+                hi = mid - 1
+        if len(cand) and self.reached(mask & (value > cand[-1]), seeds)[goals].any():
+            return math.inf
+        return float(cand[lo]) if lo >= 0 else -math.inf
+
+    def hops(self, mask, seeds) -> np.ndarray:
+        """Hop distance inside ``mask`` from the nearest seed (inf where not reached)."""
+        seeds = seeds[mask[seeds]]
+        if not len(seeds):
+            return np.full(self.m, np.inf)
+        return dijkstra(self._csr(mask), directed=False, indices=seeds, unweighted=True, min_only=True)
+
+    def path(self, mask, seeds, goals) -> np.ndarray | None:
+        """A fewest-hop path inside ``mask`` from a seed to a goal: local ids, seed first; None if none."""
+        seeds = seeds[mask[seeds]]
+        if not len(seeds):
+            return None
+        dist, pred, _ = dijkstra(self._csr(mask), directed=False, indices=seeds, unweighted=True,
+                                 min_only=True, return_predecessors=True)
+        ends = np.flatnonzero(goals & np.isfinite(dist))
+        if not len(ends):
+            return None
+        cur = int(ends[np.argmin(dist[ends])])
+        out = [cur]
+        while pred[cur] >= 0:
+            cur = int(pred[cur])
+            out.append(cur)
+        return np.array(out[::-1], np.int64)
+
+
+# --------------------------------------------------------------------------------------------------
+# the engine
+
+
+@dataclasses.dataclass(frozen=True)
+class SparseSettings:
+    """``tolerance`` (m): a condition still open when its certified interval around the threshold is
+    narrower than this stops being refined. ``extra_levels``: levels per axis allowed beyond the
+    dense engine's finest (``coarse_levels + max_refinements`` halvings of the root cells).
+    ``spacing_steps``: how many times the boundary sample spacing may be halved. ``max_cells``:
+    evaluated cells; ``max_seconds``: wall time (both caps give ``unknown`` with the reason)."""
+    tolerance: float = 1e-4
+    extra_levels: int = 3
+    spacing_steps: int = 4
+    max_cells: int = 2_000_000
+    max_seconds: float = 300.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SparseResult:
+    """Result of :func:`check_sparse`. Lengths in m, ``capture_measure`` in m²·rad (over a full turn
+    of θ). ``*_bounds``: certified ``[lo, hi]`` of the quantity deciding each condition (None where
+    not computed; ±inf where unbounded on that side). ``undecided``: the conditions left open."""
+    verdict: str
+    grasp: bool | None
+    caged: bool | None
+    soft_deformation: bool | None
+    interference: bool | None
+    escape_clearance: float | None
+    capture_measure: float | None
+    deformation_depth: float | None
+    interference_clearance_bounds: list | None
+    escape_clearance_bounds: list | None
+    deformation_depth_bounds: list | None
+    undecided: list
+    stats: dict
+    timings: dict
+    witness: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    def to_json(self) -> dict:
+        fin = lambda v: None if v is None or not math.isfinite(v) else float(v)  # noqa: E731
+        d = {k: getattr(self, k) for k in ("verdict", "grasp", "caged", "soft_deformation", "interference",
+                                           "escape_clearance", "capture_measure", "deformation_depth",
+                                           "undecided", "timings")}
+        for k in ("interference_clearance_bounds", "escape_clearance_bounds", "deformation_depth_bounds"):
+            v = getattr(self, k)
+            d[k] = None if v is None else [fin(x) for x in v]
+        d.update(self.stats)
+        return d
+
+
+class _Engine:
+    """State of one sparse check: the tree, the edge set, the per-step geometries."""
+
+    def __init__(self, prep, spec, settings: SparseSettings):
+        from ..caging import _samples            # late: caging imports this package
+        self._samples = _samples
+        self.settings = settings
+        self.geom0 = prep.geom
+        root = prep.target.coarsened(spec.coarse_levels)
+        cap = spec.coarse_levels + max(spec.max_refinements, 0) + settings.extra_levels
+        self.space = PlanarCells.from_grid(root, prep.geom.radius, cap)
+        self.tree = _Tree(self.space)
+        self.q = np.asarray(prep.q, np.float64)
+        self.period = prep.period
+        self.geoms = {0: prep.geom}
+        self.src = np.zeros(0, np.int64)
+        self.dst = np.zeros(0, np.int64)
+        self.cells = 0
+        self.sdf = 0
+        self.kernel_s = 0.0
+        box = np.asarray(prep.geom.bbox_all[0], np.float64)
+        self.far_box = box
+        self.far_margin = float(getattr(prep.geom, "rounding", 1e-7)) + 1e-9
+        self._mark_distant(np.arange(self.tree.n))
+
+    def geom(self, step: int):
+        if step not in self.geoms:
+            g0 = self.geom0
+            h = g0.spacing / (1 << step)
+            self.geoms[step] = dataclasses.replace(g0, spacing=h, samples=self._samples(g0.shape, h))
+        return self.geoms[step]
+
+    def _mark_distant(self, ids) -> None:
+        """Cells whose translation box is farther than ρ from every part's bounding box: certainly free
+        of every part (and outside the hand); bounds from that distance alone."""
+        t = self.tree
+        lo, hi = self.space.translation_box(t.level[ids], t.index[ids])
+        gap = np.maximum(np.maximum(self.far_box[0] - hi, lo - self.far_box[1]), 0.0)
+        far = np.sqrt(np.sum(gap ** 2, 1)) - self.space.radius - self.far_margin
+        d = far > 0
+        t.distant[ids] = d
+        sel = ids[d]
+        t.bounds[sel] = np.stack([far[d], np.full(d.sum(), np.inf), np.full(d.sum(), np.inf)] * 2, 1)
+        t.evaluated[sel] = True
+
+    def evaluate(self, ids: np.ndarray) -> None:
+        """Certified bounds of cells ``ids`` (not distant) at their own level and sample spacing, one
+        kernel call per (level, spacing) group; each call pads to the kernel's fixed chunk sizes."""
+        if not len(ids):
+            return
+        t = self.tree
+        t0 = time.perf_counter()
+        key = np.concatenate([t.level[ids].astype(np.int64), t.step[ids, None].astype(np.int64)], 1)
+        groups, inv = np.unique(key, axis=0, return_inverse=True)
+        inv = inv.ravel()
+        for g, row in enumerate(groups):
+            sel = ids[inv == g]
+            level = row[:-1][None]
+            trans, rot = self.space.motion_terms(level)
+            geom = self.geom(int(row[-1]))
+            centres = self.space.centres(t.level[sel], t.index[sel])
+            b = _cl.evaluate(geom, centres, None, cells=(self.space.half_widths(level)[0], float(trans[0] + rot[0])))
+            t.bounds[sel] = b.T
+            self.sdf += len(sel) * _cl.sdf_evaluations_per_config(geom)
+        t.evaluated[ids] = True
+        self.cells += len(ids)
+        self.kernel_s += time.perf_counter() - t0
+
+    def add_edges(self, ids: np.ndarray) -> None:
+        ids = ids[~self.tree.queried[ids]]
+        if not len(ids):
+            return
+        s, d = self.tree.neighbours(ids)
+        self.tree.queried[ids] = True
+        self.src = np.concatenate([self.src, s])
+        self.dst = np.concatenate([self.dst, d])
+
+    def prune_edges(self) -> None:
+        t = self.tree
+        keep = t.leaf(self.src) & t.leaf(self.dst)
+        self.src, self.dst = self.src[keep], self.dst[keep]
+
+    def flood(self, deadline: float):
+        """Lazy flood of ``K⁺`` from the leaves containing ``q_obj``: returns ``(seeds, k_over,
+        reached, complete)``: masks over cell ids — ``reached`` = ``K⁺`` and the leaves next to it —
+        and whether the flood ran to its end (False when a cap stopped it: then ``K⁺`` is incomplete
+        and proves nothing)."""
+        t = self.tree
+        seeds = t.containing(self.q)
+        todo = seeds[~t.evaluated[seeds]]
+        self.evaluate(todo)
+        while True:
+            n = t.n
+            leaf = t.child[:n] < 0
+            passable = leaf & t.evaluated[:n] & (t.bounds[:n, UPPER_R] >= 0)
+            self.add_edges(np.flatnonzero(passable & ~t.distant[:n]))
+            self.prune_edges()
+            # flood through passable cells; distant cells are reached but not expanded
+            inner = passable & ~t.distant[:n]
+            k_inner = _reached(n, self.src, self.dst, inner, seeds)
+            out = k_inner[self.src]
+            nb = np.unique(self.dst[out])
+            fresh = nb[~t.evaluated[nb]]
+            if not len(fresh):
+                complete = True
+                break
+            if time.perf_counter() > deadline or self.cells > self.settings.max_cells:
+                complete = False
+                break
+            self.evaluate(fresh)
+        reached = k_inner.copy()
+        reached[nb] = True
+        reached[seeds] = True
+        k_over = k_inner | (reached & passable)
+        return seeds, k_over, reached, complete
+
+
+def _interval_width(b) -> float:
+    return b[1] - b[0]
+
+
+def _local_focus(g: _Graph, kov, b, seeds, far) -> np.ndarray:
+    """Where refining helps first while ``K⁺`` leaks out (local mask): the cells of ``K⁺`` no farther
+    from ``q_obj``, in face hops through ``K⁺``, than its nearest distant cell (the cage and its
+    mouths, not the hand's outer surfaces), and a tube (the path and its face neighbours) around the
+    best candidate escape: a fewest-hop path through the cells whose nominal clearance is at least
+    the nominal bottleneck."""
+    hops = g.hops(kov, seeds)
+    near = hops <= np.min(hops[far & kov], initial=np.inf)
+    tau = g.bottleneck(kov, b[:, NOMINAL_R], seeds, far)
+    path = g.path(kov & (b[:, NOMINAL_R] >= tau), seeds, far) if math.isfinite(tau) else None
+    tube = np.zeros(g.m, bool)
+    if path is not None:
+        tube[path] = True
+        tube[g.b[tube[g.a]]] = True
+    return near | tube
+
+
+def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseResult:
+    """Certified caging-based-grasp check of one scene on sparse cells (see the module docstring).
+    ``scene``: a :class:`cagejax.caging.Scene`; its ``grid`` gives the root cells (the target
+    resolution coarsened ``coarse_levels`` times) and the finest level (``coarse_levels +
+    max_refinements + settings.extra_levels`` halvings of a root cell per axis)."""
+    from ..caging import _and3, prepare, verdict_of
+    t_start = time.perf_counter()
+    deadline = t_start + settings.max_seconds
+    spec = scene.grid
+    prep = prepare(scene)
+    eng = _Engine(prep, spec, settings)
+    tol = settings.tolerance
+    timings = {}
+    stopped = None
+
+    # 1. interference at q_obj: zero-size cell, finer boundary samples while open
+    step = 0
+    q = eng.q[None]
+    while True:
+        b = _cl.evaluate(eng.geom(step), q, None, cells=(np.zeros(q.shape[1]), 0.0))
+        eng.cells += 1
+        eng.sdf += _cl.sdf_evaluations_per_config(eng.geom(step))
+        lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
+        interference = True if hi_q < 0 else (False if lo_q > 0 else None)
+        if interference is not None or hi_q - lo_q < tol or step + 2 > settings.spacing_steps + 2:
+            break                            # the point test may go two halvings finer than the cells
+        step += 2
+    interference_bounds = [lo_q, hi_q]
+    timings["interference_s"] = time.perf_counter() - t_start
+
+    def result(verdict, caged, soft, esc, cap, depth, esc_b, depth_b, undecided, rounds, witness=None):
+        timings["total_s"] = time.perf_counter() - t_start
+        timings["clearance_s"] = eng.kernel_s
+        t = eng.tree
+        leaves = np.flatnonzero(t.child[:t.n] < 0)
+        lv = t.level[leaves]
+        stats = {"cells_evaluated": int(eng.cells), "sdf_evaluations": int(eng.sdf), "rounds": rounds,
+                 "leaves": int(len(leaves)), "max_level": [int(v) for v in lv.max(0)] if len(lv) else [],
+                 "level_cap": list(eng.space.max_level), "root_shape": list(eng.space.root_shape),
+                 "theta_period": eng.period, "sample_spacing_finest": float(eng.geom(int(t.step[:t.n].max())).spacing),
+                 "tolerance": tol}
+        if stopped:
+            stats["stopped"] = stopped
+        return SparseResult(verdict, _and3(caged, soft), caged, soft, interference, esc, cap, depth,
+                            interference_bounds, esc_b, depth_b, undecided, stats, dict(timings), witness)
+
+    if interference is True:
+        return result("interference", False, None, None, None, None, None, None, [], 0)
+
+    caged = soft = None
+    rounds = 0
+    t = eng.tree
+    while True:
+        rounds += 1
+        seeds, k_over, reached, complete = eng.flood(deadline)
+        g = _Graph(t.n, eng.src, eng.dst, reached)          # K⁺ and the leaves next to it
+        b = t.bounds[g.ids].astype(np.float64)
+        far = t.distant[g.ids]
+        kov = k_over[g.ids]
+        sd = g.local[seeds]
+        sd = sd[sd >= 0]
+        reach_over = bool((kov & far).any()) or not complete
+        k_under = g.reached(kov & (b[:, LOWER_R] > 0), sd)
+        escapes = bool((k_under & far).any())
+        if escapes:
+            caged, soft = False, False       # distant cells are certainly free of every part
+        elif not reach_over and interference is False:
+            caged = True
+        # certified escape-clearance interval: bottlenecks of the lower / upper fields; a closed K⁺
+        # is left only through one of the leaves next to it
+        if not complete:
+            hi_esc = math.inf
+        elif reach_over:
+            hi_esc = g.bottleneck(kov, b[:, UPPER_R], sd, far)
+        else:
+            hi_esc = float(np.max(b[~kov, UPPER_R], initial=-np.inf))
+        lo_esc = g.bottleneck(kov, b[:, LOWER_R], sd, far)
+        esc_bounds = [lo_esc, hi_esc]
+        # deformation-depth interval over the component of q_obj
+        inner = kov & ~far
+        hi_m = float(np.max(b[inner, UPPER_S], initial=-np.inf)) if not reach_over else math.inf
+        lo_m = float(np.max(b[k_under, LOWER_S], initial=-np.inf))
+        depth_bounds = [-hi_m, -lo_m]
+        if soft is None and caged is not False:
+            if hi_m < 0:
+                soft = True
+            elif lo_m > 0:
+                soft = False
+        open_caged = caged is None and _interval_width(esc_bounds) >= tol \
+            and not (interference is None and not reach_over)
+        open_soft = soft is None and caged is not False and _interval_width(depth_bounds) >= tol
+        if not (open_caged or open_soft):
+            break
+        if time.perf_counter() > deadline:
+            stopped = f"time cap of {settings.max_seconds:g} s reached"
+            break
+        if eng.cells > settings.max_cells:
+            stopped = f"cell cap of {settings.max_cells:,} evaluated cells reached"
+            break
+        # 4. refine the boundary cells of K⁺ that keep a condition open
+        rigid_boundary = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
+        soft_boundary = (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
+        cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
+        if reach_over and complete:
+            cand_local = cand & _local_focus(g, kov, b, sd, far)
+            choice_ids = [g.ids[cand_local], g.ids[cand]]
+        else:
+            choice_ids = [g.ids[cand]]
+        for ids in choice_ids:           # the focused set first; all of K⁺'s boundary if it is stuck
+            half_h = np.array([0.5 * eng.geom(int(v)).spacing for v in t.step[ids]])
+            choice = eng.space.split_choice(t.level[ids], half_h, t.step[ids] >= settings.spacing_steps)
+            if choice.any():
+                break
+        d = eng.space.ndim
+        act = choice.any(1)
+        if not act.any():
+            stopped = "finest level and sample spacing reached"
+            break
+        ids, choice = ids[act], choice[act]
+        finer = choice[:, d]
+        t.step[ids[finer]] += 1
+        splits = choice[:, :d].any(1)
+        new = t.split(ids[splits], choice[splits, :d])
+        redo = ids[finer & ~splits]
+        t.evaluated[redo] = False
+        eng._mark_distant(new)
+        eng.evaluate(np.concatenate([new[~t.distant[new]], redo]))
+        t.queried[redo] = False
+
+    # measures from the nominal field on the final cells
+    everything = np.ones(g.m, bool)
+    esc = g.bottleneck(everything, b[:, NOMINAL_R], sd, far)
+    if not math.isfinite(esc):
+        # no path out through evaluated cells: the certified upper bound (the least penetration an
+        # escape needs is at least its magnitude)
+        esc = hi_esc if math.isfinite(hi_esc) else None
+    cap = depth = None
+    k_nom = g.reached(kov & (b[:, NOMINAL_R] >= 0), sd)
+    if k_nom.any() and not (k_nom & far).any():
+        scale = 2 * math.pi / eng.period if eng.period else 2 * math.pi
+        cells = g.ids[k_nom]
+        cap = float(np.sum(eng.space.volume(t.level[cells])) * scale)
+        depth = float(-np.max(b[k_nom, NOMINAL_S]))
+    witness = None
+    if escapes:
+        path = g.path(k_under, sd, far)
+        cells = g.ids[path]
+        witness = eng.space.centres(t.level[cells], t.index[cells])
+    verdict = verdict_of(interference, caged, soft)
+    undecided = []
+    if verdict == "unknown":
+        if interference is None:
+            undecided.append("interference")
+        if caged is None:
+            undecided.append("caged")
+        if soft is None and caged is not False:
+            undecided.append("soft_deformation")
+    return result(verdict, caged, soft, esc, cap, depth, esc_bounds, depth_bounds, undecided, rounds, witness)
