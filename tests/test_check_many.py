@@ -29,7 +29,7 @@ def test_identical_scenes_give_the_single_result():
 
 
 def test_a_width_sweep_matches_the_closed_form_and_single_checks():
-    # ORACLES B, R = 0.02, t = 0.008, p = 0.005: interference < 0.040 < grasp < 0.050 <= cage_only
+    # docs/oracles.md B, R = 0.02, t = 0.008, p = 0.005: interference < 0.040 < grasp < 0.050 <= cage_only
     # < 0.056 < not_caged; points away from the thresholds
     widths = [0.036, 0.044, 0.047, 0.053, 0.062]
     expected = ["interference", "grasp", "grasp", "cage_only", "not_caged"]

@@ -93,11 +93,47 @@ def test_hand_contract(name):
         act = np.asarray(parts.active())
         for k in np.nonzero(act)[0]:
             assert np.all(own[k, :, k] <= 1e-6)
-    # the soft parts with the rigid parts contain the rigid parts (A ⊆ A')
-    pts = jnp.asarray(np.random.default_rng(0).uniform(-0.5, 0.5, (2000, 2)), jnp.float32)
-    r = np.asarray(hand.rigid_parts().sdf(pts))
-    s = np.minimum(r, np.asarray(hand.soft_parts().sdf(pts)))
-    assert np.all(s <= r)
+
+
+def _part_box(parts, k) -> np.ndarray:
+    """Bounding box ``[[xmin, ymin], [xmax, ymax]]`` of part ``k`` (boxes first, then discs), m."""
+    nb = parts.boxes.shape[0]
+    if k < nb:
+        cx, cy, hx, hy = np.asarray(parts.boxes[k], np.float64)
+    else:
+        cx, cy, hx = np.asarray(parts.discs[k - nb], np.float64)
+        hy = hx
+    return np.array([[cx - hx, cy - hy], [cx + hx, cy + hy]])
+
+
+@pytest.mark.parametrize("name", sorted(HANDS))
+@pytest.mark.parametrize("scale", [1.0, 0.6])
+def test_soft_parts_are_a_layer_of_the_soft_thickness_on_the_rigid_parts(name, scale):
+    """``A'`` (rigid ∪ soft) adds to ``A`` a layer exactly the family's soft thickness deep: every
+    soft part is glued to the rigid parts (it overlaps them), no point of it lies farther than the
+    thickness from them, and that depth is reached (the pad's free face). At thickness 0 no soft
+    part is present. Sampled on a grid of thickness/40 over each soft part."""
+    params = {"disc_robots": {"spread": 0.3}, "parallel_gripper": {"width": 0.05}}[name]
+    cls = HANDS[name]
+    key = cls.SOFT_THICKNESS
+    thickness = scale * cls.PARAMS[key].default
+    hand = cls.from_params({**params, key: thickness})
+    rigid, soft = hand.rigid_parts(), hand.soft_parts()
+    active = np.nonzero(np.asarray(soft.active()))[0]
+    assert len(active) >= 2
+    step = thickness / 40
+    for k in active:
+        (x0, y0), (x1, y1) = _part_box(soft, k)
+        xs, ys = np.arange(x0, x1 + step, step), np.arange(y0, y1 + step, step)
+        pts = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+        pts = jnp.asarray(pts, jnp.float32)
+        inside = np.asarray(soft.sdf_each(pts))[:, k] <= 0
+        depth = np.asarray(rigid.sdf(pts))[inside]          # distance from the rigid parts (m)
+        assert depth.min() < -step, f"soft part {k} is not glued to a rigid part"
+        assert depth.max() <= thickness + 1e-6, f"soft part {k} reaches {depth.max():.6f} m > {thickness} m"
+        assert depth.max() >= thickness - 1.5 * step, f"soft part {k} is only {depth.max():.6f} m deep"
+    bare = cls.from_params({**params, key: 0.0})
+    assert not np.any(np.asarray(bare.soft_parts().active()))
 
 
 @pytest.mark.parametrize("name", sorted(HANDS))

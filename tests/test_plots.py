@@ -20,21 +20,52 @@ def _scene(path, *sets):
     return load_scene(os.path.join(root, path), ["grid.resolution=[48,48,32]", *sets])
 
 
+def _reachable(allowed, seed, periodic):
+    """Cells joined to ``seed`` by face steps through ``allowed`` cells (periodic axes wrap):
+    a plain flood by repeated shifts, independent of the engine's fills."""
+    cur = seed & allowed
+    while True:
+        grown = cur.copy()
+        for axis, wraps in enumerate(periodic):
+            if wraps:
+                grown |= np.roll(cur, 1, axis) | np.roll(cur, -1, axis)
+            else:
+                lo = [slice(None)] * cur.ndim
+                hi = [slice(None)] * cur.ndim
+                lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+                grown[tuple(hi)] |= cur[tuple(lo)]
+                grown[tuple(lo)] |= cur[tuple(hi)]
+        grown &= allowed
+        if np.array_equal(grown, cur):
+            return cur
+        cur = grown
+
+
 @pytest.mark.parametrize("width, verdict", [(0.044, "grasp"), (0.058, "not_caged")])
 def test_escape_path_attains_the_escape_clearance(width, verdict):
-    """The witness runs from q_obj's cell to the outer ring, one cell step at a time, and its
-    smallest nominal clearance is the reported escape clearance (negative for a grasp: the
-    penetration of the rigid parts an escape needs; positive for a free escape)."""
+    """The reported escape clearance is the bottleneck of the nominal clearance field, found here
+    by plain floods: the outer ring is reachable from q_obj's cell through cells of clearance >= it,
+    and not through cells of clearance > it (negative for a grasp: the penetration of the rigid
+    parts an escape needs; positive for a free escape). The witness runs from q_obj's cell to the
+    outer ring, one cell step at a time, and its smallest clearance is that value."""
     res = cagejax.check(_scene(FIG4, f"hand.params.width={width}"))
     assert res.verdict == verdict
     cs = res.cspace
-    path, value = cs.escape_path()
-    assert value == pytest.approx(res.escape_clearance, abs=0)
-    assert (value < 0) == (verdict == "grasp")
     g = cs.grid
+    value = res.escape_clearance
+    assert (value < 0) == (verdict == "grasp")
+    field, seed, ring = cs.fields[1], g.cells_containing(cs.q_obj), g.outer_ring()
+    # q_obj is free of the rigid parts for both verdicts: its own cell counts at clearance >= 0
+    # (a cell centre's nominal value can be negative when q_obj itself is free)
+    assert res.interference is False
+    at_least = (field >= value) | (seed & (value <= 0))
+    above = (field > value) | (seed & (value < 0))
+    assert np.any(_reachable(at_least, seed, g.periodic) & ring)
+    assert not np.any(_reachable(above, seed, g.periodic) & ring)
+    path, _ = cs.escape_path()
     idx = np.floor((path - np.asarray(g.lower)) / np.asarray(g.cell_size)).astype(int) % np.asarray(g.shape)
-    assert g.cells_containing(cs.q_obj)[tuple(idx[0])] and g.outer_ring()[tuple(idx[-1])]
-    assert cs.fields[1][tuple(idx.T)].min() == pytest.approx(value, abs=0)
+    assert seed[tuple(idx[0])] and ring[tuple(idx[-1])]
+    assert field[tuple(idx.T)].min() == pytest.approx(value, abs=0)
     steps = np.abs(np.diff(idx, axis=0))
     steps[:, 2] = np.minimum(steps[:, 2], g.shape[2] - steps[:, 2])
     assert np.all(steps.sum(1) == 1)
@@ -57,7 +88,7 @@ def test_disc_has_no_voxel_view():
 
 def test_feasible_interval_of_a_width_by_pad_sweep():
     """The softness curve: per pad thickness, the band between the smallest and largest certified
-    grasp width (a synthetic Dataset: grasp iff 2R < w < 2R + 2p, the ORACLES B rule)."""
+    grasp width (a synthetic Dataset: grasp iff 2R < w < 2R + 2p, docs/oracles.md B)."""
     import xarray as xr
 
     from cagejax.caging import VERDICTS

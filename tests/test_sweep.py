@@ -19,7 +19,7 @@ from cagejax.config import ConfigError, load_sweep
 from cagejax.store import StoreError, SweepStore
 from cagejax.sweep import FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunk_points, chunks, sweep
 
-R, T, P = 0.02, 0.008, 0.005        # ORACLES B: disc radius, tip length, pad thickness
+R, T, P = 0.02, 0.008, 0.005        # docs/oracles.md B: disc radius, tip length, pad thickness
 
 
 def config(tmp_path, sweep_spec, name="sw", grid=(64, 64, 32), **hand):
