@@ -212,7 +212,7 @@ def test_u_gripper_is_mirror_symmetric_and_side_fingers():
 
 def test_u_gripper_validation_names_the_key():
     cases = [({"fingers": 3}, "hand.params.fingers"), ({"prong_length": 0.03}, "hand.params.prong_length"),
-             ({"link_radius": 0.03}, "hand.params.link_radius"), ({"u_span": 0.006}, "hand.params.link_radius"),
+             ({"link_radius": 0.03}, "hand.params.link_radius"), ({"u_span": 0.008}, "hand.params.u_span"),
              ({"soft_radius": 0.031}, "hand.params.soft_radius"),
              ({"fingers": 4, "side_offset": 0.003}, "hand.params.side_offset"), ({"width": 0}, "hand.params.width")]
     for extra, key in cases:
@@ -367,10 +367,26 @@ def test_primitives_vmap_over_a_value():
     np.testing.assert_allclose(np.asarray(batch), [0.02, 0.015, 0.005], atol=1e-6)   # half-way to post 2
 
 
-def test_registry():
-    assert set(HANDS_3D) == {"finger_hand", "u_gripper", "primitives"}
-    for name, cls in HANDS_3D.items():
-        assert cls.name == name and cls.DIMENSION == 3
+SMOKE = {"finger_hand": {"theta1": 0.4, "theta2": 0.6}, "u_gripper": {"width": 0.05, "fingers": 4},
+         "primitives": {"rigid": [{"box": {"center": [0, 0, 0], "half_size": [0.01, 0.01, 0.01]}},
+                                  {"sphere": {"center": [0, 0, 0.02], "radius": 0.01}},
+                                  {"capsule": {"from": [0, 0, 0], "to": [0.02, 0, 0], "radius": 0.003}},
+                                  {"cylinder": {"from": [0, 0, 0], "to": [0, 0.02, 0], "radius": 0.003}},
+                                  {"torus": {"center": [0, 0, 0.05], "axis": [1, 0, 0], "major_radius": 0.02,
+                                             "minor_radius": 0.004}}],
+                        "soft": [{"sphere": {"center": [0, 0, 0.02], "radius": 0.012}}]}}
+
+
+@pytest.mark.parametrize("name", sorted(HANDS_3D))
+def test_every_registered_hand_jits_to_finite_parts(name):
+    cls = HANDS_3D[name]
+    assert cls.name == name and cls.DIMENSION == 3 and set(HANDS_3D) == set(SMOKE)
+    hand = cls.from_params(SMOKE[name])
+    rigid, soft = jax.jit(lambda h: (h.rigid_parts(), h.soft_parts()))(hand)
+    for parts in (rigid, soft):
+        assert np.all(np.isfinite(np.asarray(parts.reference_points())))
+        assert np.isfinite(float(parts.sdf(jnp.array([0.3, 0.3, 0.3]))))     # some part is active
+    assert bool(jnp.all(rigid.active()))
 
 
 # --- primitives (2D) -----------------------------------------------------------------------------

@@ -22,8 +22,8 @@ if ``soft_radius`` exceeds the cross-section's half-diagonal ``√(link_width² 
 wraps the whole link, otherwise the link's edges stick through the foam (allowed: the rigid edges then
 touch first). ``soft_radius = 0`` removes the foam. An optional palm pad ``palm_pad_thickness`` covers
 the palm's top face; like the 2D pads it runs back through the palm, so its SDF measures depth from its
-free face. No self-collision check is made: with large angles the fingers may overlap each other (the
-parts are then simply a union).
+free face. No self-collision check is made: with large angles the fingers may overlap each other or
+dip into the palm (the parts are then simply a union).
 
 Defaults (m) are those of a hand like the paper's, whose finger joints are RC servos (about
 36 × 20 × 25 mm): links 4.5, 4.5 and 3.5 cm long with a 2 × 2 cm section, foam cylinders 1.6 cm in

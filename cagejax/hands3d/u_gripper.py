@@ -75,10 +75,12 @@ class UGripper(Hand3D):
         w, r = v("width"), v("link_radius")
         for key, limit, text in (("prong_length", w / 2, "width/2 (the prongs of the two fingers would meet)"),
                                  ("link_radius", w / 2, "width/2 (the stems would touch)"),
-                                 ("link_radius", v("u_span") / 2, "u_span/2 (a U's prongs would touch)"),
                                  ("soft_radius", w / 2, "width/2 (the two stems' foam would overlap)")):
             if not v(key) < limit:
                 raise ParamError(prefix + key, v(key), f"must be less than {text} = {limit:g}")
+        if not v("u_span") > 2 * r:
+            raise ParamError(prefix + "u_span", v("u_span"),
+                             f"must be greater than 2 link_radius = {2 * r:g} (a U's prongs would touch)")
         if self.fingers == 4 and not r < v("side_offset"):
             raise ParamError(prefix + "side_offset", v("side_offset"),
                              f"must be greater than link_radius = {r:g} (the side fingers would touch)")
