@@ -10,30 +10,17 @@ parameters (host side, raising :class:`~cagejax.spec.ParamError` naming the key)
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar, Mapping
+from typing import ClassVar, Mapping
 
 import jax.numpy as jnp
 import numpy as np
 
 from ..geometry.parts3d import Parts3D
 from ..hands.base import pytree_hand
-from ..spec import Param, ParamError, _is_number, coerce_params
+from ..shapes3d.base import LengthsParam
+from ..spec import Param, coerce_params
 
-__all__ = ["Hand3D", "Lengths", "pytree_hand"]
-
-
-@dataclasses.dataclass(frozen=True)
-class Lengths(Param):
-    """A parameter holding exactly ``size`` positive lengths in metres (kind ``lengths``)."""
-
-    kind: str = "lengths"
-    size: int = 3
-
-    def coerce(self, key: str, value: Any) -> list[float]:
-        ok = isinstance(value, (list, tuple)) and len(value) == self.size and all(_is_number(v) for v in value)
-        if not ok or not all(v > 0 for v in value):
-            raise ParamError(key, value, f"must be a list of {self.size} positive lengths in metres")
-        return [float(v) for v in value]
+__all__ = ["Hand3D", "LengthsParam", "pytree_hand"]
 
 
 def _shortest(x) -> float:

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..geometry.parts3d import Parts3D
 from ..spec import Param, ParamError
-from .base import Hand3D, Lengths, pytree_hand
+from .base import Hand3D, LengthsParam, pytree_hand
 
 ANGLE_RANGE = (-math.pi / 2, math.pi)   # allowed joint angles (rad): back-bent by 90° to folded flat
 
@@ -67,7 +67,7 @@ class FingerHand(Hand3D):
         "theta1": Param("angle", doc="first joint angle of every finger (rad; 0 = link 2 straight up, "
                                      "positive = curling towards the axis; in [-pi/2, pi])"),
         "theta2": Param("angle", doc="second joint angle of every finger (rad, relative to link 2; in [-pi/2, pi])"),
-        "link_lengths": Lengths(default=(0.045, 0.045, 0.035), doc="lengths of links 1, 2, 3 (m)"),
+        "link_lengths": LengthsParam("lengths", (0.045, 0.045, 0.035), "lengths of links 1, 2, 3 (m)"),
         "link_width": Param("length", 0.02, "link cross-section along the joint axis (m)"),
         "link_depth": Param("length", 0.02, "link cross-section in the finger's plane (m)"),
         "soft_radius": Param("nonneg_length", 0.016, "radius of the foam cylinder around each link (m)"),
