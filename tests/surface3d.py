@@ -177,25 +177,57 @@ def flatten(*items) -> list[Piece]:
 
 def union_surface(pieces: list[Piece], n: int, rng: np.random.Generator, tol: float = 1e-9) -> np.ndarray:
     """About ``n`` random points on the boundary of the union of the pieces' solids (shared in
-    proportion to area); a piece's point strictly inside another piece's solid is dropped."""
+    proportion to area): a piece's surface point is dropped when it lies in the union's interior
+    (all six axis moves by ``tol`` stay inside the union), so faces shared by two solids drop out
+    and coplanar outer faces stay."""
     total = sum(q.area for q in pieces)
+    solids = list({id(q.inside): q.inside for q in pieces}.values())
     out = []
-    for i, q in enumerate(pieces):
+    for q in pieces:
         pts = q.sample(rng, max(16, int(n * q.area / total)))
+        others = np.zeros(len(pts), bool)
+        for f in solids:
+            if f is not q.inside:
+                others |= f(pts)
+        idx = np.nonzero(others)[0]
+        for d in np.concatenate([np.eye(3), -np.eye(3)]) * tol:
+            if len(idx):
+                moved = pts[idx] + d
+                inside = np.zeros(len(idx), bool)
+                for f in solids:
+                    inside |= f(moved)
+                idx = idx[inside]
         keep = np.ones(len(pts), bool)
-        for j, o in enumerate(pieces):
-            if j != i and o.inside is not q.inside:
-                keep &= ~strictly_inside(o, pts, tol)
+        keep[idx] = False
         out.append(pts[keep])
     return np.concatenate(out)
 
 
-def strictly_inside(piece: Piece, pts: np.ndarray, tol: float) -> np.ndarray:
-    """Inside the piece's solid and not within ``tol`` of leaving it (the 6 axis moves stay inside)."""
-    res = piece.inside(pts)
-    for d in np.concatenate([np.eye(3), -np.eye(3)]) * tol:
-        res &= piece.inside(pts + d)
-    return res
+def compare_sdf(values, pieces, pts, rng, cloud_n=400_000, cover=2.5e-4, exact_outside=True,
+                exact_inside=True, factor=None, f32=2e-6):
+    """``values`` (an SDF at ``pts``) has the sign of the reference membership, never overstates the
+    distance to the union's surface, and where it is meant to be exact, equals it to the cloud's
+    covering radius ``cover`` (with ``factor``: is at least ``factor`` times the distance everywhere)."""
+    cloud = union_surface(pieces, cloud_n, rng)
+    d = cloud_distance(cloud, pts)
+    inside = union_inside(pieces, pts)
+    v = np.asarray(values, np.float64)
+    assert np.all((v <= f32) | ~inside) and np.all((v >= -f32) | inside), "wrong sign"
+    assert np.all(np.abs(v) <= d + f32), f"overstates by {np.max(np.abs(v) - d):.2e} m"
+    if factor is not None:
+        assert np.all(np.abs(v) >= factor * (d - cover)), "understates beyond the stated factor"
+        return
+    want = (~inside & exact_outside) | (inside & exact_inside)
+    assert want.sum() > 20
+    err = np.max(d[want] - np.abs(v[want]))
+    assert err <= cover, f"understates by {err:.2e} m"
+
+
+def queries(pieces, rng, n=300, margin=0.02):
+    """Random points in the union's bounding box grown by ``margin``."""
+    cloud = union_surface(pieces, 20_000, rng)
+    lo, hi = cloud.min(0) - margin, cloud.max(0) + margin
+    return rng.uniform(lo, hi, size=(n, 3))
 
 
 def union_inside(pieces: list[Piece], pts: np.ndarray) -> np.ndarray:

@@ -22,28 +22,11 @@ def _rot(seed):
 
 
 def _queries(pieces, rng, n=300, margin=0.02):
-    cloud = ref.union_surface(pieces, 20_000, rng)
-    lo, hi = cloud.min(0) - margin, cloud.max(0) + margin
-    return rng.uniform(lo, hi, size=(n, 3))
+    return ref.queries(pieces, rng, n, margin)
 
 
-def _compare(values, pieces, pts, rng, exact_outside=True, exact_inside=True, factor=None):
-    """``values`` (SDF at ``pts``) has the right sign, never overstates the distance to the surface,
-    and where it is meant to be exact, equals it to the cloud's covering radius (with ``factor``: is
-    at least ``factor`` times the distance everywhere)."""
-    cloud = ref.union_surface(pieces, CLOUD, rng)
-    d = ref.cloud_distance(cloud, pts)
-    inside = ref.union_inside(pieces, pts)
-    v = np.asarray(values, np.float64)
-    assert np.all((v <= F32) | ~inside) and np.all((v >= -F32) | inside), "wrong sign"
-    assert np.all(np.abs(v) <= d + F32), f"overstates by {np.max(np.abs(v) - d):.2e} m"
-    if factor is not None:
-        assert np.all(np.abs(v) >= factor * (d - COVER)), "understates beyond the stated factor"
-        return
-    want = (~inside & exact_outside) | (inside & exact_inside)
-    assert want.sum() > 20
-    err = np.max(d[want] - np.abs(v[want]))
-    assert err <= COVER, f"understates by {err:.2e} m"
+def _compare(values, pieces, pts, rng, **kw):
+    ref.compare_sdf(values, pieces, pts, rng, cloud_n=CLOUD, cover=COVER, f32=F32, **kw)
 
 
 def _p(pts):
@@ -191,6 +174,7 @@ def test_lipschitz_and_finite_gradients():
         "ellipsoid": lambda x: sdf3d.ellipsoid_bound(x, jnp.array([0.03, 0.015, 0.01])),
         "tube": lambda x: sdf3d.tube_z_xyz(x[..., 0], x[..., 1], x[..., 2], 0.01, 0.02, 0.01),
     }
+    fns = {k: jax.jit(f) for k, f in fns.items()}
     for name, f in fns.items():
         lhs = np.abs(np.asarray(f(_p(p + dq)), np.float64) - np.asarray(f(_p(p)), np.float64))
         assert np.all(lhs <= np.linalg.norm(dq, axis=1) * (1 + 1e-3) + F32), name
@@ -199,7 +183,7 @@ def test_lipschitz_and_finite_gradients():
                         [0, 0, 0]], np.float32)
     x = np.concatenate([p[:200], special]).astype(np.float32)
     for name, f in fns.items():
-        g = np.asarray(jax.vmap(jax.grad(lambda v: f(v)))(jnp.asarray(x)))
+        g = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(jnp.asarray(x)))
         assert np.all(np.isfinite(g)), name
         assert np.all(np.linalg.norm(g, axis=1) <= 1 + 1e-4), name
     g0 = jax.grad(lambda v: sdf3d.sphere(v, 0.01))(jnp.zeros(3))

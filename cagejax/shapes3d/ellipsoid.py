@@ -76,6 +76,6 @@ class Ellipsoid(Shape3D):
         (MJX has no ellipsoid–box or ellipsoid–mesh collision, hence no ellipsoid geom.)"""
         r = self._r()
         m = r.max()
-        s = min(1.0, math.sqrt(8 * max_deviation / m))
+        s = min(1.0, math.sqrt(8 * max_deviation / m) * (1 - 1e-9))
         v = unit_sphere_samples(s) * r
         return Decomposition(({"type": "mesh", "vertices": v.tolist()},), m * s * s / 8)
