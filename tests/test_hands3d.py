@@ -283,6 +283,16 @@ def test_primitives_birdcage():
     for z in (-0.01, 0.0, 0.01):      # in the slab, the sphere sees the 2D disc robots' geometry
         assert float(rigid.sdf(jnp.array([0.0, 0.0, z]))) == pytest.approx(min(rho - r, H / 2 - abs(z)), abs=1e-6)
         assert float(soft.sdf(jnp.array([0.0, 0.0, z]))) == pytest.approx(rho - r - s, abs=1e-6)
+    # in its mid-plane the cage is the 2D disc-robot formation (same radii, spread and phase)
+    from cagejax.hands import HANDS
+    robots = HANDS["disc_robots"].from_params({"count": 3, "robot_radius": r, "soft_thickness": s, "spread": rho})
+    xy = np.random.default_rng(5).uniform(-0.07, 0.07, (3000, 2))
+    p3 = jnp.asarray(np.concatenate([xy, np.zeros((3000, 1))], 1), jnp.float32)
+    for parts3, parts2 in ((rigid, robots.rigid_parts()), (soft, robots.soft_parts())):
+        flat = np.asarray(parts2.sdf(jnp.asarray(xy, jnp.float32)))
+        near = flat < H / 2 - 1e-4                # where the plates are farther than the posts
+        assert near.mean() > 0.5
+        np.testing.assert_allclose(np.asarray(parts3.sdf(p3))[near], flat[near], atol=1e-6)
 
 
 def test_primitives_params_round_trip_and_sweep_paths():
