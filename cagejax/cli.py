@@ -6,7 +6,7 @@
   sweep over the soft thickness and one other axis);
 - ``cagejax plot DIR [--point NAME=VALUE ...]`` — the pictures of a finished sweep directory again, and
   one configuration's C-space picture (default: the most robust candidate);
-- ``cagejax verify DIR|CONFIG [--backend mjx|mujoco]`` — physics verification of a finished sweep's
+- ``cagejax verify DIR|CONFIG [--backend auto|mjx|mujoco]`` — physics verification of a finished sweep's
   candidates and negative controls (or of a config, swept first): verification.csv, verification.png,
   the ``verification`` entry (confusion table, agreement) of summary.json;
 - ``cagejax run CONFIG`` (the sweep's options, ``--no-refine``, ``--no-verify``, ``--backend``) — the main
@@ -169,6 +169,7 @@ def _do_sweep(args):
         x = np.asarray(spec.values[0])
         g = x[codes == VERDICTS.index("grasp")]
         summary["grasp_interval"] = [float(g.min()), float(g.max())] if len(g) else None
+        summary["verdicts"] = [VERDICTS[c] for c in codes]      # per sweep point, for the report's bands
     rows = candidates.pick(ds)
     candidates.write(os.path.join(out, "candidates.csv"), rows)
     summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
@@ -273,9 +274,12 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
     from .sim.plots import outcomes
     from .store import atomic_write, update_summary
     from .sweep import point_scene
+    from .sim.spec import resolve_backend
     vspec = verify_spec(scene.config, args.config if hasattr(args, "config") else out)
     if getattr(args, "backend", None):
         vspec = vspec.replace(backend=args.backend)
+    asked = vspec.backend
+    vspec = vspec.replace(backend=resolve_backend(vspec.backend))
     if not rows:
         print("  verify: no candidates or controls to verify")
         return None
@@ -293,6 +297,9 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
             bar.set_postfix(env_steps_per_s=f"{env_steps / max(seconds, 1e-9):.3g}")
             bar.refresh()
 
+    why = " (auto: JAX has a GPU/TPU)" if asked == "auto" and vspec.backend == "mjx" else \
+        " (auto: no GPU/TPU for JAX)" if asked == "auto" else ""
+    print(f"  verify: backend {vspec.backend}{why}")
     t0 = time.perf_counter()
     outcome_rows = sim.verify(scenes, vspec, on_chunk=on_chunk)
     seconds = time.perf_counter() - t0
@@ -312,16 +319,17 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
               for r in rows]
     report.save_figure(outcomes(outcome_rows, labels, title=f"{scene.name}: physical outcomes ({vspec.backend})"),
                        os.path.join(out, "verification.png"))
-    conf = sim.confusion(verdicts, outcome_rows)
+    conf = sim.confusion(verdicts, outcome_rows, labels)
     env_steps = sum(r.get("env_steps", 0) for r in outcome_rows)
-    entry = {"backend": vspec.backend, "seconds": seconds, "confusion": conf, "plot": "verification.png",
+    entry = {"backend": vspec.backend, "backend_requested": asked, "seconds": seconds, "confusion": conf, "plot": "verification.png",
              "csv": "verification.csv", "environments": len(outcome_rows)}
     if env_steps:
         entry["env_steps"] = env_steps
     update_summary(out, "verification", entry)
     grasps = conf["grasp_total"]
     print(f"  verify ({vspec.backend}): {len(outcome_rows)} environments in {seconds:.1f} s; "
-          f"{conf['grasp_held']}/{grasps} geometric grasps held, agreement {conf['agreement']:.0%} -> verification.csv")
+          f"{conf['grasp_held']}/{grasps} geometric grasps held; agreement caged/not escaped "
+          f"{conf['cage_agreement']:.0%}, grasp/held {conf['grasp_agreement']:.0%} -> verification.csv")
     return entry
 
 
@@ -424,7 +432,8 @@ def main(argv: list[str] | None = None) -> int:
         if name == "run":
             p.add_argument("--no-refine", action="store_true", help="skip the optax refinement")
             p.add_argument("--no-verify", action="store_true", help="skip the physics verification")
-            p.add_argument("--backend", choices=("mjx", "mujoco"), help="override verify.backend")
+            p.add_argument("--backend", choices=("auto", "mjx", "mujoco"),
+                           help="override verify.backend (auto: mjx with a GPU/TPU, else classic mujoco)")
         p.set_defaults(func=func)
     p = sub.add_parser("verify", help="physics verification (MuJoCo) of a sweep's candidates and negative controls")
     p.add_argument("target", metavar="DIR|CONFIG", help="a finished sweep directory, or a config to sweep first")
@@ -434,7 +443,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK, help="sweep points per batch (CONFIG)")
     p.add_argument("--distributed", action="store_true", help="see sweep")
-    p.add_argument("--backend", choices=("mjx", "mujoco"), help="override verify.backend")
+    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"),
+                   help="override verify.backend (auto: mjx with a GPU/TPU, else classic mujoco)")
     p.set_defaults(func=_cmd_verify)
     p = sub.add_parser("plot", help="pictures of a finished sweep directory")
     p.add_argument("dir", help="results directory of cagejax sweep / run")

@@ -76,6 +76,41 @@ def rotation_text(rot: float) -> str:
     return "any rotation" if rot >= math.pi else f"{math.degrees(rot):.1f}° ({rot:.3g} rad)"
 
 
+def _bands(values: list[float], verdicts: list[str]) -> list[tuple[float, float, str, int]]:
+    """Runs of equal verdicts along a 1-D sweep: ``(first value, last value, verdict, points)``."""
+    out: list[list] = []
+    for x, v in zip(values, verdicts):
+        if out and out[-1][2] == v:
+            out[-1][1] = x
+            out[-1][3] += 1
+        else:
+            out.append([x, x, v, 1])
+    return [tuple(b) for b in out]
+
+
+def certified_points(name: str, values: list[float], verdicts: list[str] | None) -> list[str]:
+    """What a 1-D sweep certifies, in words: the grasp points (their smallest and largest value, and
+    how many), the bands of every verdict along the axis (so an ``unknown`` band inside or next to
+    the grasp range shows), and that nothing between two sweep points is certified."""
+    if not verdicts or len(verdicts) != len(values):
+        return []
+    g = [x for x, v in zip(values, verdicts) if v == "grasp"]
+    if not g:
+        return []
+    lo, hi = min(g), max(g)
+    inside = [(x, v) for x, v in zip(values, verdicts) if lo <= x <= hi and v != "grasp"]
+    lines = [f"Certified grasps at {len(g)} of the {len(values)} sweep points, `{name}` from {lo:g} to {hi:g}. "
+             f"Only the sweep points are certified, not the values between them"
+             + (f"; {len(inside)} points inside that range are not grasps: "
+                + ", ".join(f"{x:g} ({v})" for x, v in inside) if inside else "") + ".", "",
+             f"Verdicts along `{name}`:", ""]
+    for a, b, v, n in _bands(values, verdicts):
+        where = f"{a:g}" if n == 1 else f"{a:g} to {b:g}"
+        note = " (within the grid's resolution of a threshold: neither proved nor refuted)" if v == "unknown" else ""
+        lines.append(f"- {where}: {v}{'' if n == 1 else f' ({n} points)'}{note}")
+    return lines + [""]
+
+
 def _robustness(best, softness, softness_plot: bool) -> list[str]:
     point, res = best
     lines = ["## Robustness", ""]
@@ -84,7 +119,10 @@ def _robustness(best, softness, softness_plot: bool) -> list[str]:
                   "object mis-placed by this much still cages and grasps it):", "",
                   f"- translation: {res.pose_tolerance_translation * 1e3:.2f} mm",
                   f"- rotation: {rotation_text(res.pose_tolerance_rotation)}",
-                  f"- combined, in (x, y, ρθ): {res.pose_tolerance_ball * 1e3:.2f} mm", ""]
+                  f"- combined, in (x, y, ρθ): {res.pose_tolerance_ball * 1e3:.2f} mm", "",
+                  "These tolerances certify the final static pose (the object at rest where the hand has "
+                  "closed, within these errors), not the closing motion: whether the closing fingers push "
+                  "the object along on their way is not certified.", ""]
     if softness is not None:
         if softness.thickness is None:
             lines += [f"Thinnest `{softness.parameter}`: not found ({softness.reason}).", ""]
@@ -122,8 +160,7 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
     lines += [f"Sweep of {', '.join(spec.names)}: {summary['points']} points ({counts}) in "
               f"{summary['seconds']:.1f} s on {summary.get('devices', 1)} device(s).", ""]
     if summary.get("grasp_interval"):
-        lo, hi = summary["grasp_interval"]
-        lines += [f"Certified grasps for {spec.names[0]} in [{lo:g}, {hi:g}].", ""]
+        lines += certified_points(spec.names[0], list(summary["axes"][spec.names[0]]), summary.get("verdicts"))
     lines += ["![feasible region](feasible_region.png)", "", "## Candidates", ""]
     lines += _table(rows) or ["No certified grasp in the sweep.", ""]
     if refined is not None:
@@ -148,21 +185,47 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
     return path
 
 
+def _pct(x) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.0%}"
+
+
 def verification_section(entry: dict) -> list[str]:
     """The report's lines for the ``verification`` entry of summary.json: the confusion table
-    (geometric verdict × physical outcome), the outcome per test type and the agreement."""
+    (geometric verdict × physical outcome), the outcome per test type, both agreements and the
+    reason of every disagreement (docs/physics.md)."""
     conf = entry["confusion"]
+    statuses = ("held", "displaced", "escaped", "unstable")
     lines = ["## Physics verification", "",
              f"{conf['candidates']} configurations (candidates and negative controls) × every test and "
              f"direction: {entry['environments']} simulations with the `{entry['backend']}` backend in "
-             f"{entry['seconds']:.1f} s. *Held* = the object stayed in the hand in every test and direction.", "",
-             "| geometric verdict | held | failed |", "|---|---|---|"]
+             f"{entry['seconds']:.1f} s. Per simulation: *escaped* = the object's origin left the hand's "
+             f"region; *held* = not escaped and, once the load stopped, its pose came back within the hold "
+             f"tolerance; *displaced* = neither (still in the cage, not back in place); *unstable* = the "
+             f"simulation blew up. A configuration's outcome is its worst over all tests and directions "
+             f"(escaped, then unstable, then displaced).", "",
+             "| geometric verdict | " + " | ".join(statuses) + " |", "|---|" + "---|" * len(statuses)]
     for verdict, row in conf["table"].items():
-        lines.append(f"| {verdict} | {row['held']} | {row['failed']} |")
-    lines += ["", "| test | simulations | held | escaped | unstable |", "|---|---|---|---|---|"]
+        lines.append(f"| {verdict} | " + " | ".join(str(row.get(s, 0)) for s in statuses) + " |")
+    lines += ["", "| test | simulations | " + " | ".join(statuses) + " |", "|---|---|" + "---|" * len(statuses)]
     for test, t in conf["per_test"].items():
-        lines.append(f"| {test} | {t['environments']} | {t['held']} | {t['escaped']} | {t['unstable']} |")
-    lines += ["", f"Agreement of geometry and physics (verdict `grasp` ⇔ held): **{conf['agreement']:.0%}**; "
-              f"{conf['grasp_held']} of {conf['grasp_total']} certified grasps held. Every outcome is in "
-              f"`{entry['csv']}`.", "", f"![physical outcomes]({entry['plot']})", ""]
+        lines.append(f"| {test} | {t['environments']} | " + " | ".join(str(t.get(s, 0)) for s in statuses) + " |")
+    lines += ["", f"Agreement, like with like: caged (`grasp` or `cage_only`) ⇔ not escaped: "
+              f"**{_pct(conf.get('cage_agreement'))}**; `grasp` ⇔ held: **{_pct(conf.get('grasp_agreement'))}** "
+              f"(of {conf.get('decided', conf['candidates'])} configurations with a decided verdict). "
+              f"{conf['grasp_held']} of {conf['grasp_total']} certified grasps held; "
+              f"{conf.get('caged_escaped', 0)} of {conf.get('caged_total', 0)} caged configurations escaped; "
+              f"{conf.get('not_caged_escaped', 0)} of {conf.get('not_caged_total', 0)} `not_caged` controls "
+              f"escaped. Every outcome is in `{entry['csv']}`.", ""]
+    dis = conf.get("disagreements") or []
+    if dis:
+        lines += ["Disagreements (each with the simulations that decide it; *tolerance* is the hold "
+                  "tolerance of the scene):", "", "| configuration | verdict | outcome | expected | reason |",
+                  "|---|---|---|---|---|"]
+        for d in dis:
+            name = d.get("label") or f"#{d['candidate']}"
+            lines.append(f"| {name} | {d['verdict']} | {d['outcome']} | {d['expected']} | {d['reason']} |")
+        lines.append("")
+    elif conf.get("decided"):
+        lines += ["No disagreement.", ""]
+    lines += [f"![physical outcomes]({entry['plot']})", ""]
     return lines

@@ -22,5 +22,3 @@ grid:
   max_refinements: 1               # a sweep point next to a threshold stays unknown rather than costing 512² grids
 sweep:
   width: {start: 0.038, stop: 0.056, num: 19}   # 1 mm steps: interference, grasp, the unknown band, not caged
-verify:
-  backend: mujoco                  # classic MuJoCo: the faster backend on a CPU-only machine (mjx on a GPU)

@@ -23,5 +23,3 @@ grid:
 sweep:
   width: {start: 0.038, stop: 0.054, num: 17}        # m, 1 mm steps
   pad_thickness: {start: 0.002, stop: 0.010, num: 9} # m, 1 mm steps
-verify:
-  backend: mujoco                  # classic MuJoCo: the faster backend on a CPU-only machine (mjx on a GPU)

@@ -1,4 +1,4 @@
-"""Physics verification (issue 4): model building, protocol outcomes, MJX vs classic MuJoCo.
+"""Physics verification (docs/physics.md): model building, protocol outcomes, MJX vs classic MuJoCo.
 
 MJX compiles slowly on CPU, so only one test runs MJX (on one small scene, short tests); the others use
 the classic backend, which runs the same MJCF and protocol."""
@@ -22,8 +22,9 @@ def fig4(**params):
 
 def test_parse_verify_defaults_and_errors():
     spec = parse_verify(None)
-    assert spec.backend == "mjx" and spec.directions == 8 and spec.push_factor == 10.0
-    assert spec.hold_distance == 0.010 and math.isclose(spec.hold_angle, math.radians(15))
+    assert spec.backend == "auto" and spec.directions == 8 and spec.push_factor == 10.0
+    assert spec.hold_distance is None and spec.hold_angle is None     # from the scene
+    assert parse_verify({"backend": "mjx"}).backend == "mjx" and parse_verify({"hold_distance": None}).hold_distance is None
     assert spec.shake_amplitude == 0.02 and spec.shake_frequency == 3.0 and spec.shake_directions == 3
     s = parse_verify({"hold_tolerance": [0.005, 10], "backend": "mujoco", "tests": ["drop"]})
     assert s.hold_distance == 0.005 and math.isclose(s.hold_angle, math.radians(10)) and s.tests == ("drop",)
@@ -43,18 +44,31 @@ def test_parse_verify_defaults_and_errors():
         assert e.value.key == key
 
 
-@pytest.mark.parametrize("config,bound", [
-    (FIG4, 1e-6), ("configs/fig5c_H_parallel_gripper.yaml", 1e-6), ("configs/fig5d_L_parallel_gripper.yaml", 1e-6),
-    ("configs/fig2_triangle_disc_robots.yaml", 1e-6), ("configs/fig3b_rectangle_disc_robots.yaml", 1e-6),
-    ("configs/fig3a_ellipse_disc_robots.yaml", 2e-3)])
-def test_model_builds_and_deviation_is_small(config, bound):
+def _sagitta(r: float, n: int = 20) -> float:
+    """How far an n-gon scaled by 2/(1 + cos(π/n)) around a circle of radius r sticks out and cuts in."""
+    c = math.cos(math.pi / n)
+    return r * (1 - c) / (1 + c)
+
+
+@pytest.mark.parametrize("config", [
+    FIG4, "configs/fig5c_H_parallel_gripper.yaml", "configs/fig5d_L_parallel_gripper.yaml",
+    "configs/fig2_triangle_disc_robots.yaml", "configs/fig3b_rectangle_disc_robots.yaml",
+    "configs/fig3a_ellipse_disc_robots.yaml"])
+def test_model_builds_and_deviation_is_small(config):
     import mujoco
-    from mujoco import mjx
+    from cagejax.sim.backends import import_mjx
     scene = load_scene(config)
     xml, info = build_model(scene, VerifySpec())
     m = mujoco.MjModel.from_xml_string(xml)
-    mjx.put_model(m)                            # every pair is one MJX implements
-    assert 0 <= info["deviation"] <= bound * scene.shape.circumradius() / 0.02 or info["deviation"] <= bound
+    import_mjx().put_model(m)                   # every pair is one MJX implements
+    if scene.shape.name == "ellipse":
+        # one 20-gon: its vertices stick out and its edges cut in by the sagitta of the major axis
+        # (1.30 mm for a = 0.21 m), never more; a polygon with its vertices on the ellipse is 2x off
+        s = _sagitta(float(scene.shape.a))
+        assert 0.9 * s <= info["deviation"] <= 1.01 * s, (info["deviation"], s)
+    else:
+        # boxes and polygons are exact: only the float32 SDF's rounding at this size remains
+        assert 0 <= info["deviation"] <= 1e-6, info["deviation"]
     assert info["mass"] > 0 and info["soft_geoms"] and set(info["soft_geoms"]) <= set(info["hand_geoms"])
     # only hand-object contacts: object contype 1 / conaffinity 0, hand contype 0 / conaffinity 1
     obj = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in info["object_geoms"]]
@@ -70,7 +84,7 @@ def test_disc_deviation_bounded():
     assert deviation(disc) < 1e-6                   # a capsule along z is exact in the plane
     ell = SHAPES["ellipse"].build(a=0.03, b=0.02)
     d = deviation(ell)
-    assert 0 < d < 0.03 * (1 - math.cos(math.pi / 20)) * 1.5
+    assert 0.9 * _sagitta(0.03) <= d <= 1.01 * _sagitta(0.03), d
 
 
 def test_mjx_and_classic_agree():
@@ -88,14 +102,17 @@ def test_mjx_and_classic_agree():
 
 def test_mjx_defaults_agree_with_classic_on_a_three_box_object():
     """The H letter (3 boxes: 21 hand-object box pairs) at 53 mm, where MJX's broad-phase cull to the
-    6 closest pairs (bounding spheres) dropped touching pairs and let the held object fall 20 mm:
-    the defaults (no cull) hold it as classic MuJoCo does."""
+    6 closest pairs (bounding spheres) dropped touching pairs and let the caged object fall 20 mm:
+    the defaults (no cull) keep it as classic MuJoCo does, environment for environment."""
     scene = load_scene("configs/fig5c_H_parallel_gripper.yaml", ["hand.params.width=0.053"])
     spec = VerifySpec(tests=("drop",), directions=4, drop_time=0.3)
     rows_c = verify([scene], spec.replace(backend="mujoco"))
     rows_j = verify([scene], spec)
-    assert all(r["status"] == "held" for r in rows_c), rows_c
+    # classic: no escape, at most 7.5 mm of travel (the pads only touch the H at 53 mm: under gravity
+    # it settles 7.5 mm down onto the tips, and nothing pushes it back: displaced beyond the 6 mm pads)
+    assert all(r["status"] in ("held", "displaced") and r["max_displacement"] < 0.01 for r in rows_c), rows_c
     assert [r["status"] for r in rows_j] == [r["status"] for r in rows_c], rows_j
+    assert max(r["max_displacement"] for r in rows_j) < 0.01
 
 
 def test_tips_removed_escapes_under_push():
@@ -114,16 +131,21 @@ def test_tips_removed_escapes_under_push():
 
 def test_grasp_candidate_holds():
     """The documented grasp (44 mm) of fig4 survives drop and push (10x weight) in all 8 directions
-    and the 3 shakes within hold_tolerance (10 mm, 15 deg); its pads grip with about 3 N at 3 mm."""
+    and the 3 shakes: the pose is back within the scene's hold tolerance (the 6 mm pads; 16.4°, the
+    rotation moving the cross's tips by 6 mm) after the load; its pads grip with about 3 N at 3 mm."""
     scene = fig4()
     rows = verify([scene], VerifySpec(backend="mujoco"))
     assert len(rows) == 8 + 8 + 3
     assert all(r["passed"] and r["status"] == "held" for r in rows), rows
-    assert max(r["max_displacement"] for r in rows) < 0.006
+    assert all(r["hold_distance"] == pytest.approx(0.006) for r in rows)
+    assert all(r["hold_angle"] == pytest.approx(0.006 / scene.shape.circumradius()) for r in rows)
+    assert max(r["max_displacement"] for r in rows) < 0.006 and max(r["final_displacement"] for r in rows) < 0.004
     c = confusion(["grasp"], rows)
-    assert c["agreement"] == 1.0 and c["table"] == {"grasp": {"held": 1, "failed": 0}}
+    assert c["agreement"] == c["grasp_agreement"] == c["cage_agreement"] == 1.0 and not c["disagreements"]
+    assert c["table"] == {"grasp": {"held": 1, "displaced": 0, "escaped": 0, "unstable": 0}}
     rows = verify([fig4(width=0.056)], VerifySpec(backend="mujoco", tests=("push",)))
     assert not all(r["passed"] for r in rows)           # too wide: no grip, the push carries it off
+    assert any(r["status"] == "escaped" for r in rows)
 
 
 def test_pad_stiffness_is_mass_independent():
@@ -163,9 +185,61 @@ def test_exploding_state_is_unstable_never_a_pass():
     stats = protocol.update(stats, t, q, v, env, layout, spec, np)
     q[0, 0] = np.nan
     stats = protocol.update(stats, t + 0.002, q, v, env, layout, spec, np)
-    out = protocol.outcome(stats, spec)
+    out = protocol.outcome(stats, spec, env)
     assert out[0]["status"] == "unstable" and not out[0]["passed"]
     assert all(o["status"] == "held" for o in out[1:])
+
+
+def test_classic_reset_after_a_blow_up_is_unstable_on_both_backends():
+    """A push of 1e12 x the weight makes classic MuJoCo's accelerations blow up (beyond 1e10): it
+    resets the state to the model's default and time back to 0, every step, so the object sits still
+    and the pose never leaves the tolerance: the time check must call it unstable. MJX, without a
+    reset, runs into huge speeds or NaN: unstable too. A 10x push of the same grasp is held."""
+    spec = VerifySpec(tests=("push",), directions=2, push_time=0.1, recovery_time=0.05)
+    kick = spec.replace(push_factor=1e12)
+    import os
+    import sys
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    saved = os.dup(2)
+    try:                                        # MuJoCo warns on stderr for each reset: keep the log short
+        sys.stderr.flush()
+        os.dup2(devnull, 2)
+        classic = verify([fig4()], kick.replace(backend="mujoco"))
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    assert [r["status"] for r in classic] == ["unstable", "unstable"], classic
+    assert not any(r["passed"] for r in classic)
+    assert [r["status"] for r in verify([fig4()], spec.replace(backend="mujoco"))] == ["held", "held"]
+    mjx = verify([fig4()], kick.replace(backend="mjx"))
+    assert [r["status"] for r in mjx] == ["unstable", "unstable"], mjx
+
+
+def test_time_going_back_is_unstable():
+    """The reset check itself: a state whose time is not after the previous one (as after classic
+    MuJoCo's reset) marks the environment unstable, also when the reset lands before the test's start
+    (time back to 0); later in-order steps do not clear it. An escaped object stays escaped."""
+    _, info = build_model(fig4(), VerifySpec())
+    spec = VerifySpec()
+    env, _ = protocol.environments([info], ("drop",), spec)
+    layout = {k: info[k] for k in ("qpos_object", "qpos_anchor", "qvel_object")}
+    n = len(env["model"])
+    ox = info["qpos_object"][0]
+    stats = protocol.initial_stats(n, np)
+    q = np.tile(info["qpos0"], (n, 1))
+    v = np.zeros_like(q)
+    t = np.full(n, env["t0"][0] + 0.01)
+    stats = protocol.update(stats, t, q, v, env, layout, spec, np)
+    q1 = q.copy()
+    q1[1, ox] += 1.0                                             # env 1 leaves the region
+    stats = protocol.update(stats, t + spec.dt, q1, v, env, layout, spec, np)
+    t2 = t + 2 * spec.dt
+    t2[[0, 1]] = spec.dt                                          # envs 0, 1: time back to one step
+    stats = protocol.update(stats, t2, q1, v, env, layout, spec, np)
+    stats = protocol.update(stats, t2 + spec.dt, q1, v, env, layout, spec, np)
+    out = protocol.outcome(stats, spec, env)
+    assert [o["status"] for o in out[:3]] == ["unstable", "escaped", "held"], out
 
 
 def test_explosion_before_escape_is_unstable_after_escape_is_escaped():
@@ -177,7 +251,7 @@ def test_explosion_before_escape_is_unstable_after_escape_is_escaped():
     env, _ = protocol.environments([info], ("drop",), spec)
     layout = {k: info[k] for k in ("qpos_object", "qpos_anchor", "qvel_object")}
     n = len(env["model"])                       # 8 drop directions of one candidate
-    assert n >= 6
+    assert n >= 7
     ox, oy = info["qpos_object"][:2]
     vx = info["qvel_object"][0]
     stats = protocol.initial_stats(n, np)
@@ -185,32 +259,67 @@ def test_explosion_before_escape_is_unstable_after_escape_is_escaped():
     v = np.zeros((n, q.shape[1]))
     t = np.full(n, env["t0"][0] + 0.01)
     stats = protocol.update(stats, t, q, v, env, layout, spec, np)        # reference pose, all held
-    # step 1: envs 2, 3 leave the region (1 m away), env 4 slides 12 mm (failed, still inside)
+    # step 1: envs 2, 3 leave the region (1 m away), env 4 slides 12 mm (beyond the 6 mm tolerance,
+    # still inside)
     q1 = q.copy()
     q1[[2, 3], ox] += 1.0
     q1[4, oy] += 0.012
     stats = protocol.update(stats, t + spec.dt, q1, v, env, layout, spec, np)
     # step 2: env 0 NaN while held, env 1 explodes while held, env 2 NaN and env 3 explodes after
-    # escaping, env 4 NaN after failing inside the region; the rest stay held
+    # escaping, env 4 NaN after moving beyond the tolerance inside the region; env 5 stays 12 mm
+    # off (displaced); the rest stay held
     q2, v2 = q1.copy(), v.copy()
     q2[[0, 2, 4], ox] = np.nan
+    q2[5, oy] += 0.012
     v2[[1, 3], vx] = 10 * spec.unstable_speed
     stats = protocol.update(stats, t + 2 * spec.dt, q2, v2, env, layout, spec, np)
-    out = protocol.outcome(stats, spec)
-    assert [o["status"] for o in out[:5]] == ["unstable", "unstable", "escaped", "escaped", "unstable"], out
-    assert not any(o["passed"] for o in out[:5])
-    assert all(o["status"] == "held" for o in out[5:])
+    out = protocol.outcome(stats, spec, env)
+    assert [o["status"] for o in out[:6]] == ["unstable", "unstable", "escaped", "escaped", "unstable", "displaced"], out
+    assert not any(o["passed"] for o in out[:6])
+    assert all(o["status"] == "held" for o in out[6:])
     assert out[2]["escape_time"] == pytest.approx(0.01 + spec.dt) and out[3]["escape_time"] == pytest.approx(0.01 + spec.dt)
+    assert out[5]["exceed_time"] == pytest.approx(0.01 + 2 * spec.dt) and math.isnan(out[5]["escape_time"])
+    # displaced, then back within the tolerance by the last step: held
+    q3 = q2.copy()
+    q3[5, oy] -= 0.010
+    stats = protocol.update(stats, t + 3 * spec.dt, q3, v, env, layout, spec, np)
+    assert protocol.outcome(stats, spec, env)[5]["status"] == "held"
+
+
+def _row(c, status, test="drop", **kw):
+    r = {"candidate": c, "test": test, "direction": 0, "direction_angle": 0.0, "passed": status == "held",
+         "status": status, "max_displacement": 0.002, "max_rotation": 0.01, "final_displacement": 0.001,
+         "final_rotation": 0.0, "exceed_time": float("nan"), "escape_time": float("nan"),
+         "hold_distance": 0.006, "hold_angle": 0.29}
+    return {**r, **kw}
 
 
 def test_confusion_table():
-    rows = [{"candidate": 0, "test": "drop", "passed": True, "status": "held"},
-            {"candidate": 1, "test": "drop", "passed": False, "status": "escaped"},
-            {"candidate": 2, "test": "drop", "passed": True, "status": "held"}]
-    c = confusion(["grasp", "not_caged", "cage_only"], rows)
-    assert c["table"] == {"grasp": {"held": 1, "failed": 0}, "not_caged": {"held": 0, "failed": 1},
-                          "cage_only": {"held": 1, "failed": 0}}
-    assert math.isclose(c["agreement"], 2 / 3)
+    """Like with like: caged (grasp, cage_only) against not escaped, grasp against held; each broken
+    claim listed with the simulation that breaks it."""
+    rows = [_row(0, "held"), _row(0, "held", "push"),
+            _row(1, "escaped", escape_time=0.31, max_displacement=0.5),
+            _row(2, "displaced", "push", exceed_time=0.2, max_displacement=0.02, final_displacement=0.015), _row(2, "held"),
+            _row(3, "held"),
+            _row(4, "displaced", exceed_time=0.1, final_displacement=0.01),
+            _row(5, "escaped", escape_time=0.4)]
+    verdicts = ["grasp", "not_caged", "grasp", "cage_only", "not_caged", "grasp"]
+    c = confusion(verdicts, rows, [f"w{i}" for i in range(6)])
+    assert c["outcome_per_candidate"] == ["held", "escaped", "displaced", "held", "displaced", "escaped"]
+    assert c["table"]["grasp"] == {"held": 1, "displaced": 1, "escaped": 1, "unstable": 0}
+    assert c["table"]["not_caged"] == {"held": 0, "displaced": 1, "escaped": 1, "unstable": 0}
+    # caged <=> not escaped: 0 yes, 1 yes, 2 yes, 3 yes, 4 no (not caged, stayed), 5 no (grasp escaped)
+    assert math.isclose(c["cage_agreement"], 4 / 6)
+    # grasp <=> held: 0 yes, 1 yes, 2 no, 3 no (cage_only held), 4 yes, 5 no
+    assert math.isclose(c["grasp_agreement"], 3 / 6) and c["agreement"] == c["grasp_agreement"]
+    dis = {(d["candidate"], d["claim"]): d for d in c["disagreements"]}
+    assert set(dis) == {(2, "grasp"), (3, "grasp"), (4, "cage"), (5, "cage"), (5, "grasp")}
+    assert dis[(2, "grasp")]["label"] == "w2" and "push 0°: displaced" in dis[(2, "grasp")]["reason"]
+    assert "0.20 s" in dis[(2, "grasp")]["reason"] and "15.0 mm" in dis[(2, "grasp")]["reason"]
+    assert "escaped at 0.40 s" in dis[(5, "cage")]["reason"] and dis[(5, "cage")]["expected"] == "not escaped"
+    assert dis[(4, "cage")]["expected"] == "escaped"
+    assert c["caged_escaped"] == 1 and c["caged_total"] == 4
+    assert c["not_caged_escaped"] == 1 and c["not_caged_total"] == 2
     import json
     json.dumps(c)
 

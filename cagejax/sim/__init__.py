@@ -1,4 +1,4 @@
-"""Physics verification of caging-based grasps (issue 4): MJCF models from the same parameters as the
+"""Physics verification of caging-based grasps (docs/physics.md): MJCF models from the same parameters as the
 SDFs, a drop / push / shake / transport protocol, and batched backends (MJX, classic MuJoCo).
 
 Public API: :class:`VerifySpec`, :func:`parse_verify`, :func:`build_model`, :func:`verify`,
@@ -6,7 +6,8 @@ Public API: :class:`VerifySpec`, :func:`parse_verify`, :func:`build_model`, :fun
 """
 
 from .model import build_model, deviation
-from .spec import BACKENDS, TESTS, VerifySpec, parse_verify
-from .verify import agreement, confusion, verify
+from .spec import BACKENDS, TESTS, VerifySpec, parse_verify, resolve_backend
+from .verify import agreement, candidate_outcomes, confusion, verify
 
-__all__ = ["VerifySpec", "parse_verify", "build_model", "deviation", "verify", "confusion", "agreement", "TESTS", "BACKENDS"]
+__all__ = ["VerifySpec", "parse_verify", "build_model", "deviation", "verify", "confusion", "agreement",
+           "candidate_outcomes", "resolve_backend", "TESTS", "BACKENDS"]

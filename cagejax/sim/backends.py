@@ -31,6 +31,16 @@ from .spec import VerifySpec
 _JIT_CACHE: dict = {}
 
 
+def import_mjx():
+    """``mujoco.mjx``, imported without its probing output: it tries its optional Warp backend on
+    import and prints "Failed to import warp" when Warp is absent, which cagejax never uses."""
+    import contextlib
+    import io
+    with contextlib.redirect_stdout(io.StringIO()):
+        from mujoco import mjx
+    return mjx
+
+
 def _chunks(order: np.ndarray, size: int):
     for i in range(0, len(order), size):
         idx = order[i:i + size]
@@ -81,7 +91,7 @@ def _mjx_block_fn(treedef, var_pos: tuple, n_steps: int, layout_key, spec: Verif
         return _JIT_CACHE[key]
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
+    mjx = import_mjx()
 
     layout = {k: np.asarray(v) for k, v in layout_key}
 
@@ -144,7 +154,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
     """Outcomes of every environment with MJX (see the module docstring)."""
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
+    mjx = import_mjx()
 
     mx = _common_static([mjx.put_model(m) for m in mj_models])
     flat = [jax.tree.flatten(m) for m in mx]
@@ -183,7 +193,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
         for _ in range(n_blocks):
             d, stats = fn(shared, var, d, e, stats)
         stats = jax.device_get(stats)
-        rows = protocol.outcome(stats, spec)
+        rows = protocol.outcome(stats, spec, {k: v[idx] for k, v in env.items()})
         for j, i in enumerate(real):
             out[i] = rows[j]
         done += len(real)
@@ -238,7 +248,7 @@ def run_mujoco(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
             for i in range(n_steps):
                 s = state[:, i]
                 stats = protocol.update(stats, s[:, 0], s[:, 1:1 + nq], s[:, 1 + nq:1 + nq + nv], e, layout, spec, np)
-            rows = protocol.outcome(stats, spec)
+            rows = protocol.outcome(stats, spec, e)
             for j, i in enumerate(real):
                 out[i] = rows[j]
             done += len(real)

@@ -1,4 +1,4 @@
-"""MJCF of a 2D scene, from the same parameters as its SDFs (DESIGN §2, issue 4 §1).
+"""MJCF of a 2D scene, from the same parameters as its SDFs (docs/physics.md).
 
 The scene is planar: the plane z = 0 of MuJoCo's world is the hand frame's plane at the start (the
 hand frame's x, y are the world's x, y). Gravity is off in the model (``gravity = 0``); the protocol
@@ -207,7 +207,10 @@ def build_model(scene: Scene, spec: VerifySpec = VerifySpec()) -> tuple[str, dic
     (indices of x, y, θ in qpos), ``qpos_anchor`` ``[A, 2]``, ``qpos_finger``, ``qvel_object``,
     ``object_pose`` (initial ``[x, y, θ]``), ``mass`` (kg), ``weight`` (N, under ``spec.gravity``),
     ``region`` (``[[xmin, ymin], [xmax, ymax]]``, hand frame: the bounding box of the hand's parts the
-    object's origin must stay in), ``floor`` (bool), ``family``, ``thickness``, ``pad_stiffness``
+    object's origin must stay in), ``soft_thickness`` (m, the hand's pads / foam; 0 without),
+    ``circumradius`` (m, the object's), ``hold_tolerance`` (``(m, rad)``, see
+    :meth:`VerifySpec.hold_tolerance`), ``soft_time_constant`` (s, ``pad_damping / pad_stiffness``;
+    0 without soft geoms), ``recovery_time`` (s, :meth:`VerifySpec.recovery`), ``floor`` (bool), ``family``, ``thickness``, ``pad_stiffness``
     (N/m per face contact) and ``pad_damping`` (N·s/m) of the foam model, ``pad_solref`` (soft geom
     name → the direct-form ``(S, D)`` written as ``solref="−S −D"``).
     """
@@ -378,10 +381,16 @@ def build_model(scene: Scene, spec: VerifySpec = VerifySpec()) -> tuple[str, dic
         "weight": weight,
         "region": region,
         "floor": floor,
+        "soft_thickness": float(layout["soft_thickness"]),
+        "circumradius": float(shape.circumradius()),
+        "hold_tolerance": spec.hold_tolerance(float(layout["soft_thickness"]), float(shape.circumradius())),
         "thickness": t,
         "servo_hz": hz,
         "pad_stiffness": spec.pad_stiffness(soft_t),
         "pad_damping": spec.pad_damping * 2.0 * math.sqrt(spec.pad_stiffness(soft_t) * mp["mass"]),
         "pad_solref": pad_solrefs,
     }
+    tau = info["pad_damping"] / info["pad_stiffness"] if soft_names else 0.0
+    info["soft_time_constant"] = tau
+    info["recovery_time"] = spec.recovery(tau)
     return xml, info

@@ -1,7 +1,7 @@
 """Figures of a verification (matplotlib; no I/O: callers save them).
 
-Colours are the Okabe–Ito colour-blind-safe palette: held = bluish green, escaped = vermillion,
-unstable = black (with a hatch, so the figure also reads in greyscale)."""
+Colours are the Okabe–Ito colour-blind-safe palette: held = bluish green, displaced = yellow,
+escaped = vermillion, unstable = black."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 
-STATUS_COLOURS = {"held": "#009E73", "escaped": "#D55E00", "unstable": "#000000"}
+STATUS_COLOURS = {"held": "#009E73", "displaced": "#F0E442", "escaped": "#D55E00", "unstable": "#000000"}
+_DARK = ("escaped", "unstable")           # statuses whose cells get white text
 
 
 def outcomes(rows: list[dict], labels: list[str] | None = None, title: str | None = None):
@@ -32,13 +33,13 @@ def outcomes(rows: list[dict], labels: list[str] | None = None, title: str | Non
         disp[r["candidate"], j] = r["max_displacement"]
         angles[j] = r.get("direction_angle", float("nan"))
     fig, ax = plt.subplots(figsize=(max(6, 0.45 * len(cols) + 2), max(2.5, 0.35 * n + 1.5)))
-    ax.imshow(code, cmap=ListedColormap(list(STATUS_COLOURS.values())), vmin=0, vmax=2, aspect="auto")
+    ax.imshow(code, cmap=ListedColormap(list(STATUS_COLOURS.values())), vmin=0, vmax=len(names) - 1, aspect="auto")
     for i in range(n):
         for j in range(len(cols)):
             if np.isfinite(disp[i, j]) and n * len(cols) <= 600:
                 txt = f"{disp[i, j] * 1e3:.0f}" if disp[i, j] < 1 else ">1 m"
                 ax.text(j, i, txt, ha="center", va="center", fontsize=6,
-                        color="white" if code[i, j] != 0 else "black")
+                        color="white" if names[int(code[i, j])] in _DARK else "black")
     ax.set_xticks(range(len(cols)))
     ax.set_xticklabels([f"{t}\n{math.degrees(angles[j]):.0f}°" for j, (t, _) in enumerate(cols)], fontsize=6)
     ax.set_yticks(range(n))

@@ -1,4 +1,4 @@
-"""The verification protocol, written once for both backends (issue 4 §2).
+"""The verification protocol, written once for both backends (docs/physics.md).
 
 An *environment* is one candidate × test × direction. Its parameters (:func:`environments`) are plain
 arrays; :func:`controls` gives the actuator targets and the external force at time ``t`` and
@@ -48,9 +48,12 @@ def environments(infos: list[dict], tests: tuple[str, ...], spec: VerifySpec) ->
     """Parameters of every environment of ``infos`` (one per candidate, from :func:`build_model`) and
     its row labels ``{candidate, test, direction}``. Arrays (leading axis = environment): ``model``
     (index into ``infos``), ``qpos0``, ``load`` (N, hand frame), ``shake`` (m, hand frame),
-    ``transport`` (1 or 0), ``t0`` / ``t_end`` (s: start and end of the test phase), ``anchor_closed``,
-    ``anchor_open``, ``finger_open``, ``region``."""
-    rows, p = [], {k: [] for k in ("model", "qpos0", "load", "shake", "transport", "t0", "t_end")}
+    ``transport`` (1 or 0), ``t0`` / ``t_load_end`` / ``t_end`` (s: start of the test, end of its load
+    phase, end of the recovery that follows), ``hold_distance`` (m) / ``hold_angle`` (rad) (the
+    scene's hold tolerance, :meth:`VerifySpec.hold_tolerance`), ``anchor_closed``, ``anchor_open``,
+    ``finger_open``, ``region``."""
+    rows, p = [], {k: [] for k in ("model", "qpos0", "load", "shake", "transport", "t0", "t_load_end", "t_end",
+                                   "hold_distance", "hold_angle")}
     t0 = spec.close_time + spec.settle_time
     for c, info in enumerate(infos):
         for test in tests:
@@ -72,7 +75,11 @@ def environments(infos: list[dict], tests: tuple[str, ...], spec: VerifySpec) ->
                 p["shake"].append(spec.shake_amplitude * u if test == "shake" else np.zeros(2))
                 p["transport"].append(1.0 if test == "transport" else 0.0)
                 p["t0"].append(t0)
-                p["t_end"].append(t0 + test_duration(test, spec))
+                p["t_load_end"].append(t0 + test_duration(test, spec))
+                p["t_end"].append(t0 + test_duration(test, spec) + info["recovery_time"])
+                tol_distance, tol_angle = spec.hold_tolerance(info["soft_thickness"], info["circumradius"])
+                p["hold_distance"].append(tol_distance)
+                p["hold_angle"].append(tol_angle)
                 rows.append({"candidate": c, "test": test,
                              "direction": k if test != "transport" else 0,
                              "direction_angle": float(ang)})
@@ -98,12 +105,13 @@ def _rot(a, v, xp):
 def controls(t, env: dict, spec: VerifySpec, xp):
     """Actuator targets ``ctrl[B, nu]`` (m: anchor x, y offsets from their closed positions, then the
     finger offsets) and the external force on the object ``force[B, 2]`` (N, world) at times ``t[B]``
-    (s), before the step from ``t`` to ``t + dt``."""
+    (s), before the step from ``t`` to ``t + dt``. The load acts from ``t0`` to ``t_load_end``; in the
+    recovery after it the force is off and the shake's offset stays where the shake ended."""
     o = 1.0 - _minjerk(t / spec.close_time, xp)            # 1 = open, 0 = closed
     tau = t - env["t0"]
-    active = (tau >= 0.0).astype(t.dtype) if xp is np else (tau >= 0.0).astype(t.dtype)
-    tau = xp.maximum(tau, 0.0)
-    s = env["shake"] * xp.sin(2 * math.pi * spec.shake_frequency * tau)[:, None] * active[:, None]
+    active = ((tau >= 0.0) & (t < env["t_load_end"])).astype(t.dtype)
+    tau = xp.clip(tau, 0.0, env["t_load_end"] - env["t0"])
+    s = env["shake"] * xp.sin(2 * math.pi * spec.shake_frequency * tau)[:, None]
     u = _minjerk(tau / spec.transport_time, xp) * env["transport"]
     phi = spec.transport_turn * u
     trans = xp.stack([spec.transport_distance * u, xp.zeros_like(u)], -1)
@@ -114,10 +122,16 @@ def controls(t, env: dict, spec: VerifySpec, xp):
     return ctrl, force
 
 
+STATUSES = ("held", "displaced", "escaped", "unstable")
+
+
 def initial_stats(n: int, xp, dtype=None) -> dict:
+    """The running outcome of ``n`` environments before the first step (see :func:`update`)."""
     f = (lambda v: xp.full((n,), v)) if dtype is None else (lambda v: xp.full((n,), v, dtype))
     return {"has_ref": f(0.0), "ref_x": f(0.0), "ref_y": f(0.0), "ref_theta": f(0.0), "max_displacement": f(0.0),
-            "max_rotation": f(0.0), "escape_time": f(np.nan), "unstable": f(0.0), "outside": f(0.0)}
+            "max_rotation": f(0.0), "final_displacement": f(0.0), "final_rotation": f(0.0),
+            "exceed_time": f(np.nan), "escape_time": f(np.nan), "unstable": f(0.0), "unstable_time": f(np.nan),
+            "outside": f(0.0), "last_t": f(-1.0)}
 
 
 def hand_frame(anchor_pos, anchor_closed, xp):
@@ -134,14 +148,22 @@ def hand_frame(anchor_pos, anchor_closed, xp):
 
 def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec, xp) -> dict:
     """Fold the state after a step (time ``t[B]``, ``qpos[B, nq]``, ``qvel[B, nv]``) into ``stats``.
-    ``layout`` holds the qpos / qvel indices (``qpos_object``, ``qpos_anchor``, ``qvel_object``)."""
+    ``layout`` holds the qpos / qvel indices (``qpos_object``, ``qpos_anchor``, ``qvel_object``).
+
+    Tracked from the test's start to the end of its recovery: the largest displacement / rotation
+    from the reference pose (the first in-test state), the last ones (the pose after the recovery),
+    the first time beyond the hold tolerance (``exceed_time``) and outside the hand's region
+    (``escape_time``, s after the test started), and an explosion before any escape: NaN, an object
+    faster than ``spec.unstable_speed``, or time not increasing from one step to the next (classic
+    MuJoCo's reset of a blown-up state puts time back to 0)."""
     ob = layout["qpos_object"]
     anchor = env["anchor_closed"] + qpos[:, layout["qpos_anchor"]]
     trans, ang = hand_frame(anchor, env["anchor_closed"], xp)
     p = _rot(-ang, qpos[:, ob[:2]] - trans, xp)
     th = qpos[:, ob[2]] - ang
     tau = t - env["t0"]
-    in_test = (tau >= 0.0) & (t <= env["t_end"] + 0.5 * spec.dt)
+    live = t <= env["t_end"] + 0.5 * spec.dt
+    in_test = (tau >= 0.0) & live
     first = in_test & (stats["has_ref"] < 0.5)
     ref_x = xp.where(first, p[:, 0], stats["ref_x"])
     ref_y = xp.where(first, p[:, 1], stats["ref_y"])
@@ -152,42 +174,70 @@ def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec
     rot = xp.abs(xp.arctan2(xp.sin(dth), xp.cos(dth)))
     r = env["region"]
     outside = (p[:, 0] < r[:, 0, 0]) | (p[:, 0] > r[:, 1, 0]) | (p[:, 1] < r[:, 0, 1]) | (p[:, 1] > r[:, 1, 1])
-    failed = in_test & ((disp >= spec.hold_distance) | (rot >= spec.hold_angle) | outside)
+    exceeded = in_test & ((disp >= env["hold_distance"]) | (rot >= env["hold_angle"]) | outside)
+    escaped_now = in_test & outside
     speed = xp.sqrt(qvel[:, layout["qvel_object"][0]] ** 2 + qvel[:, layout["qvel_object"][1]] ** 2)
     finite = xp.all(xp.isfinite(qpos), axis=1) & xp.all(xp.isfinite(qvel), axis=1)
-    # NaN or a speed above unstable_speed is an explosion, unless the object had already clearly
-    # escaped (its origin left the region at an earlier step): an escaped object may fly off freely,
-    # and its outcome stays "escaped"; before that (held, or failed but still inside) it is "unstable"
-    bad = ((~finite) | (speed > spec.unstable_speed)) & (stats["outside"] < 0.5)
-    live = t <= env["t_end"] + 0.5 * spec.dt
+    # an explosion (NaN, too fast, or a reset: time did not increase) counts unless the object had
+    # already escaped (its origin left the region at an earlier step): an escaped object may fly off
+    # freely and stays "escaped"; before that (inside the region, held or not) it is "unstable"
+    reset = (stats["last_t"] >= 0.0) & (t <= stats["last_t"])
+    bad = ((~finite) | (speed > spec.unstable_speed) | reset) & (stats["outside"] < 0.5)
+    # a reset puts time back to ~0, so it counts when the step before it was still in this
+    # environment's window (before its end), whatever the time after it says
+    flag = bad & (live | (reset & (stats["last_t"] <= env["t_end"] + 0.5 * spec.dt)))
     big = xp.where(finite, 0.0, np.inf)                    # NaN states count as unbounded motion
+    d_now, r_now = xp.where(finite, disp, 0.0) + big, xp.where(finite, rot, 0.0) + big
     return {
         "has_ref": has_ref, "ref_x": ref_x, "ref_y": ref_y, "ref_theta": ref_t,
-        "max_displacement": xp.where(in_test, xp.maximum(stats["max_displacement"], xp.where(finite, disp, 0.0) + big),
-                                     stats["max_displacement"]),
-        "max_rotation": xp.where(in_test, xp.maximum(stats["max_rotation"], xp.where(finite, rot, 0.0) + big),
-                                 stats["max_rotation"]),
-        "escape_time": xp.where(failed & xp.isnan(stats["escape_time"]), tau, stats["escape_time"]),
-        "unstable": xp.where(live & bad, 1.0, stats["unstable"]),
-        "outside": xp.where(failed & outside, 1.0, stats["outside"]),
+        "max_displacement": xp.where(in_test, xp.maximum(stats["max_displacement"], d_now), stats["max_displacement"]),
+        "max_rotation": xp.where(in_test, xp.maximum(stats["max_rotation"], r_now), stats["max_rotation"]),
+        "final_displacement": xp.where(in_test, d_now, stats["final_displacement"]),
+        "final_rotation": xp.where(in_test, r_now, stats["final_rotation"]),
+        "exceed_time": xp.where(exceeded & xp.isnan(stats["exceed_time"]), tau, stats["exceed_time"]),
+        "escape_time": xp.where(escaped_now & xp.isnan(stats["escape_time"]), tau, stats["escape_time"]),
+        "unstable": xp.where(flag, 1.0, stats["unstable"]),
+        "unstable_time": xp.where(flag & xp.isnan(stats["unstable_time"]), tau, stats["unstable_time"]),
+        "outside": xp.where(escaped_now, 1.0, stats["outside"]),
+        "last_t": t + 0.0 * stats["last_t"],
     }
 
 
-def outcome(stats: dict, spec: VerifySpec) -> list[dict]:
-    """Host-side rows ``{passed, status, max_displacement, max_rotation, escape_time}`` of finished
-    environments (``status``: ``held`` | ``escaped`` | ``unstable``; unstable never passes). An
-    explosion (NaN, or an object faster than ``spec.unstable_speed``) is ``unstable`` if it happened
-    while the object was still inside the region (held, or failed by displacement / rotation alone),
-    ``escaped`` if the object's origin had already left the region at an earlier step."""
+OUTCOME_KEYS = ("passed", "status", "max_displacement", "max_rotation", "final_displacement", "final_rotation",
+                "exceed_time", "escape_time", "hold_distance", "hold_angle")
+
+
+def outcome(stats: dict, spec: VerifySpec, env: dict) -> list[dict]:
+    """Host-side rows of finished environments: ``passed`` (status is ``held``), ``status`` (one of
+    :data:`STATUSES`, see :class:`VerifySpec`), ``max_displacement`` (m) / ``max_rotation`` (rad)
+    during the test and its recovery, ``final_displacement`` / ``final_rotation`` after the recovery,
+    ``exceed_time`` (s after the test started: first beyond the hold tolerance; NaN if never),
+    ``escape_time`` (first outside the hand's region; NaN if never), ``hold_distance`` /
+    ``hold_angle`` (the tolerance applied, from ``env``). An explosion is
+    ``unstable`` if it happened while the object's origin was still inside the region, ``escaped``
+    if it had already left it."""
     s = {k: np.asarray(v, np.float64) for k, v in stats.items()}
+    n = len(s["unstable"])
+    tol_d, tol_a = np.asarray(env["hold_distance"], np.float64), np.asarray(env["hold_angle"], np.float64)
     out = []
-    for i in range(len(s["unstable"])):
-        clearly_escaped = bool(s["outside"][i] > 0.5)         # left the region before any NaN
-        unstable = bool(s["unstable"][i] > 0.5) or (not np.isfinite(s["max_displacement"][i]) and not clearly_escaped)
-        escaped = not np.isnan(s["escape_time"][i])
-        status = "unstable" if unstable else ("escaped" if escaped else "held")
+    for i in range(n):
+        escaped = bool(s["outside"][i] > 0.5)
+        # the flag is only raised while the origin had not yet left the region (an explosion that
+        # throws the object out in one step is an explosion); non-finite motion without an escape too
+        unstable = bool(s["unstable"][i] > 0.5) or (not escaped and not np.isfinite(s["max_displacement"][i]))
+        if unstable:
+            status = "unstable"
+        elif escaped:
+            status = "escaped"
+        elif s["has_ref"][i] > 0.5 and s["final_displacement"][i] < tol_d[i] and s["final_rotation"][i] < tol_a[i]:
+            status = "held"
+        else:
+            status = "displaced"
         out.append({"passed": status == "held", "status": status,
-                    "max_displacement": float(s["max_displacement"][i]),
-                    "max_rotation": float(s["max_rotation"][i]),
-                    "escape_time": float(s["escape_time"][i]) if escaped else float("nan")})
+                    "max_displacement": float(s["max_displacement"][i]), "max_rotation": float(s["max_rotation"][i]),
+                    "final_displacement": float(s["final_displacement"][i]),
+                    "final_rotation": float(s["final_rotation"][i]),
+                    "exceed_time": float(s["exceed_time"][i]),
+                    "escape_time": float(s["escape_time"][i]) if escaped else float("nan"),
+                    "hold_distance": float(tol_d[i]), "hold_angle": float(tol_a[i])})
     return out

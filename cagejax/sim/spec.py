@@ -1,9 +1,9 @@
 """The verification protocol's constants (``verify:`` in a config) and their validation.
 
-Every number of the protocol lives in :class:`VerifySpec` (SI units: m, s, rad, kg/m³, N). The
-defaults are those of issue 4; :func:`parse_verify` turns a config's ``verify:`` mapping into a spec
-and raises :class:`cagejax.spec.ParamError` with key ``verify.<name>`` for an unknown key or a bad
-value.
+Every number of the protocol lives in :class:`VerifySpec` (SI units: m, s, rad, kg/m³, N; the
+protocol is described in docs/physics.md); :func:`parse_verify` turns a config's ``verify:`` mapping
+into a spec and raises :class:`cagejax.spec.ParamError` with key ``verify.<name>`` for an unknown key
+or a bad value. :func:`resolve_backend` turns ``backend: auto`` into the backend this machine runs.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 from ..spec import ParamError
 
 TESTS = ("drop", "push", "shake", "transport")
-BACKENDS = ("mjx", "mujoco")
+BACKENDS = ("auto", "mjx", "mujoco")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,11 +41,36 @@ class VerifySpec:
       and turns by ``transport_turn`` rad in ``transport_time`` s (minimum-jerk, open loop), then
       holds ``transport_hold`` s.
 
-    Pass: the object's pose relative to the hand (frame estimated from the actuated bodies) moves
-    less than ``hold_distance`` (m) and ``hold_angle`` (rad) from its pose at the start of the test,
-    and its origin never leaves the bounding box of the hand's parts. NaN, or an object speed above
-    ``unstable_speed`` (m/s), is ``unstable`` (never a pass) unless the object's origin had already
-    left that region (then it stays ``escaped``: an escaped object may fly off).
+    Recovery: after every test's load phase the load stops (no gravity, no push, the shake's offset
+    frozen, the formation at rest) for ``max(recovery_time, recovery_periods · τ)`` s, ``τ = c/k`` the
+    time constant of the soft parts' spring–damper (see *Model*; 0.23 s for fig4's pads, about 5 s
+    for the robots' foam under a 0.7 kg triangle: heavily damped foam creeps back slowly); then the
+    outcome is decided.
+
+    Outcomes (the object's pose is taken relative to the hand, whose frame is estimated from the
+    actuated bodies; the reference is its pose when the test starts):
+
+    - ``escaped``: its origin left the hand's region (the bounding box of the hand's parts) at some
+      time of the test or the recovery: it is no longer caged.
+    - ``held``: not escaped, and at the end of the recovery its pose is back within the hold
+      tolerance of the reference: the soft parts held the pose once the load stopped, which is what
+      a caging-based grasp promises.
+    - ``displaced``: neither: it stayed in the cage but the soft parts did not bring it back.
+    - ``unstable``: the simulation blew up before any escape (NaN, an object faster than
+      ``unstable_speed`` m/s, or simulated time not increasing: classic MuJoCo resets the state to
+      the model's default, and time to 0, when its accelerations blow up; MJX, which has no reset,
+      gives NaN or huge speeds). An explosion after the origin left the region stays ``escaped``
+      (an escaped object may fly off freely). Never a pass.
+
+    Hold tolerance (``hold_distance`` m, ``hold_angle`` rad; None = from the scene): one absolute
+    number cannot serve a 4 cm cross and a 40 cm triangle, so by default it follows the scene. The
+    distance is the hand's soft thickness (pads, foam): a foam part compresses by at most its
+    thickness, so an object that does not come back within it moved against the rigid parts, not
+    into the foam; at least ``hold_size_fraction`` × the object's circumradius (hands without soft
+    parts; the contact model's own softness). The angle is the rotation that moves the object's
+    farthest point by that distance: ``hold_distance / circumradius`` (at most π). The geometric
+    certificate says nothing finer: its pose tolerance is a tolerance of the final static pose the
+    hand closes on, not a bound on the motion under a load.
 
     Model: 2D scenes are planar; parts are prisms ``thickness`` (m) thick along z (the hand's
     ``2·thickness``, so every contact is on side faces), object density ``density`` (kg/m³).
@@ -81,8 +106,10 @@ class VerifySpec:
     touching pairs and let held objects escape: 61 of 66 environments held (H, U) and 38 of 72
     (fig3b), where classic MuJoCo and MJX without the cull held 66 and 42, environment for
     environment. Set it only where MJX has been checked against ``backend: mujoco`` on the scene.
-    Backends: ``mjx`` (batched JAX, chunks of ``chunk_size`` ≤ 256 environments, ``block_steps`` steps
-    per compiled call) or ``mujoco`` (classic ``mujoco.rollout`` on ``threads`` threads).
+    Backends: ``auto`` (the default: ``mjx`` where JAX has a GPU or TPU device, ``mujoco`` otherwise,
+    see :func:`resolve_backend`), ``mjx`` (batched JAX, chunks of ``chunk_size`` ≤ 256 environments,
+    ``block_steps`` steps per compiled call) or ``mujoco`` (classic ``mujoco.rollout`` on ``threads``
+    threads; on a CPU-only machine the faster one, see bench/README.md).
     """
     tests: tuple[str, ...] | None = None
     directions: int = 8
@@ -103,11 +130,14 @@ class VerifySpec:
     transport_turn: float = math.pi / 2
     transport_time: float = 4.0
     transport_hold: float = 0.5
-    hold_distance: float = 0.010
-    hold_angle: float = math.radians(15.0)
+    recovery_time: float = 0.5
+    recovery_periods: float = 2.0
+    hold_distance: float | None = None
+    hold_angle: float | None = None
+    hold_size_fraction: float = 0.05
     unstable_speed: float = 20.0
     dt: float = 0.002
-    backend: str = "mjx"
+    backend: str = "auto"
     chunk_size: int = 256
     block_steps: int = 50
     threads: int = 2
@@ -133,6 +163,21 @@ class VerifySpec:
     def replace(self, **kw) -> "VerifySpec":
         return dataclasses.replace(self, **kw)
 
+    def hold_tolerance(self, soft_thickness: float, circumradius: float) -> tuple[float, float]:
+        """``(distance m, angle rad)`` of the hold criterion for an object of ``circumradius`` (m) in a
+        hand whose soft parts are ``soft_thickness`` (m) thick: ``hold_distance`` / ``hold_angle`` where
+        given, else ``max(soft_thickness, hold_size_fraction · circumradius)`` and
+        ``min(π, distance / circumradius)`` (see the class docstring)."""
+        dist = self.hold_distance if self.hold_distance is not None else \
+            max(float(soft_thickness), self.hold_size_fraction * float(circumradius))
+        ang = self.hold_angle if self.hold_angle is not None else min(math.pi, dist / float(circumradius))
+        return float(dist), float(ang)
+
+    def recovery(self, soft_time_constant: float) -> float:
+        """Duration (s) of the recovery after a load, for soft parts of time constant
+        ``soft_time_constant`` (s, c/k; 0 without soft parts)."""
+        return max(self.recovery_time, self.recovery_periods * float(soft_time_constant))
+
     def pad_stiffness(self, pad_thickness: float) -> float:
         """Stiffness (N/m) of one face contact of a pad ``pad_thickness`` (m) thick:
         ``pad_modulus · pad_area / (softness · pad_thickness)``."""
@@ -140,14 +185,33 @@ class VerifySpec:
 
 
 _POSITIVE = {"gravity", "close_time", "drop_time", "push_factor", "push_time", "shake_amplitude",
-             "shake_frequency", "shake_time", "transport_time", "hold_distance", "hold_angle", "unstable_speed",
+             "shake_frequency", "shake_time", "transport_time", "hold_distance", "hold_angle", "hold_size_fraction",
+             "unstable_speed",
              "dt", "softness", "impratio", "solver_tolerance", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
-_NONNEG = {"settle_time", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
+_NONNEG = {"settle_time", "recovery_time", "recovery_periods", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
            "floor_friction"}
 _INTS = {"directions": 1, "shake_directions": 1, "shake_seed": 0, "chunk_size": 1, "block_steps": 1,
          "threads": 1, "solver_iterations": 1, "solver_ls_iterations": 1,
          "max_contact_points": 0, "max_geom_pairs": 0}
 _ANGLES = {"shake_gravity_angle", "transport_turn"}
+
+
+def accelerator_platforms(devices=None) -> list[str]:
+    """Platforms (``gpu``, ``tpu``, ...) of JAX's devices other than the CPU; ``devices`` defaults to
+    ``jax.devices()`` (an argument so tests can pass a mocked list)."""
+    if devices is None:
+        import jax
+        devices = jax.devices()
+    return [str(d.platform) for d in devices if str(d.platform) != "cpu"]
+
+
+def resolve_backend(backend: str, devices=None) -> str:
+    """The backend a spec's ``backend`` runs on this machine: ``auto`` is ``mjx`` where JAX has a GPU
+    or TPU device (``devices``, default ``jax.devices()``), classic ``mujoco`` otherwise (MJX on a CPU
+    ran 14× slower than classic MuJoCo, bench/README.md); ``mjx`` and ``mujoco`` are kept."""
+    if backend != "auto":
+        return backend
+    return "mjx" if accelerator_platforms(devices) else "mujoco"
 
 
 def _number(v: Any) -> bool:
@@ -158,8 +222,8 @@ def parse_verify(raw: dict | None) -> VerifySpec:
     """A :class:`VerifySpec` from a config's ``verify:`` mapping (None or {} = the defaults).
 
     ``hold_tolerance: [metres, degrees]`` is accepted as a shorthand for ``hold_distance`` and
-    ``hold_angle`` (given in degrees there, as in the issue: 10 mm and 15°). Errors are ParamError
-    with key ``verify.<name>``.
+    ``hold_angle`` (the angle in degrees there); ``hold_distance`` / ``hold_angle`` null = from the
+    scene (the default). Errors are ParamError with key ``verify.<name>``.
     """
     if raw is None:
         return VerifySpec()
@@ -176,6 +240,8 @@ def parse_verify(raw: dict | None) -> VerifySpec:
             out["hold_distance"], out["hold_angle"] = float(value[0]), math.radians(float(value[1]))
         elif name not in fields:
             raise ParamError(key, value, f"unknown key; allowed: {allowed}")
+        elif name in ("hold_distance", "hold_angle") and value is None:
+            out[name] = None
         elif name == "tests":
             if value is None:
                 out[name] = None

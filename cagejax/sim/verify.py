@@ -1,4 +1,4 @@
-"""``verify``: run the protocol on a sweep's candidates; ``confusion``: geometry vs physics."""
+"""``verify``: run the protocol on a sweep's candidates; ``confusion``: geometry vs physics (docs/physics.md)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ from ..caging import Scene
 from ..spec import ParamError
 from . import backends, protocol
 from .model import build_model
-from .spec import VerifySpec
+from .spec import VerifySpec, resolve_backend
 
-ROW_KEYS = ("candidate", "test", "direction", "direction_angle", "passed", "status", "max_displacement",
-            "max_rotation", "escape_time")
+ROW_KEYS = ("candidate", "test", "direction", "direction_angle") + protocol.OUTCOME_KEYS
+CAGED = ("grasp", "cage_only")
+DECIDED = ("grasp", "cage_only", "not_caged")      # the verdicts the agreements compare
 
 
 def prepare(scenes: list[Scene], spec: VerifySpec):
@@ -45,54 +46,139 @@ def verify(scenes: list[Scene], spec: VerifySpec = VerifySpec(), on_chunk: Calla
     hand parameters), one row per scene × test × direction, in that order:
 
     ``candidate`` (index into ``scenes``), ``test``, ``direction`` (index), ``direction_angle`` (rad,
-    hand frame), ``passed`` (bool), ``status`` (``held`` | ``escaped`` | ``unstable``: NaN or an object
-    faster than ``spec.unstable_speed``; never a pass), ``max_displacement`` (m) and ``max_rotation``
-    (rad) of the object relative to the hand during the test, ``escape_time`` (s after the test
-    started, NaN if held). ``on_chunk(done, total, env_steps, seconds)`` is called after each chunk
-    of environments (for a progress bar)."""
+    hand frame), then the outcome of :func:`cagejax.sim.protocol.outcome`: ``passed`` (bool: status
+    ``held``), ``status`` (``held`` | ``displaced`` | ``escaped`` | ``unstable``, see
+    :class:`VerifySpec`), ``max_displacement`` (m) / ``max_rotation`` (rad) of the object relative to
+    the hand during the test and its recovery, ``final_displacement`` / ``final_rotation`` after the
+    recovery, ``exceed_time`` / ``escape_time`` (s after the test started: first beyond the hold
+    tolerance / outside the hand's region, NaN if never), ``hold_distance`` (m) / ``hold_angle``
+    (rad). ``spec.backend`` ``auto`` is resolved by :func:`cagejax.sim.spec.resolve_backend`.
+    ``on_chunk(done, total, env_steps, seconds)`` is called after each chunk of environments (for a
+    progress bar)."""
     models, infos, _, env, rows = prepare(scenes, spec)
-    run = backends.run_mjx if spec.backend == "mjx" else backends.run_mujoco
+    run = backends.run_mjx if resolve_backend(spec.backend) == "mjx" else backends.run_mujoco
     outcomes = run(models, infos, env, spec, on_chunk)
     return [{k: ({**r, **o})[k] for k in ROW_KEYS} for r, o in zip(rows, outcomes)]
 
 
 def held_all(rows: list[dict], n: int) -> list[bool]:
-    """Per candidate ``0..n-1``: did it pass every test in every direction?"""
-    ok = [True] * n
-    seen = [False] * n
+    """Per candidate ``0..n-1``: was it ``held`` in every test and direction?"""
+    return [o == "held" for o in candidate_outcomes(rows, n)]
+
+
+def candidate_outcomes(rows: list[dict], n: int) -> list[str]:
+    """Per candidate ``0..n-1`` the outcome over all its tests and directions: ``escaped`` if it
+    escaped in any, else ``unstable`` if any blew up, else ``displaced`` if displaced in any, else
+    ``held`` (a candidate without rows is ``unstable``: nothing was measured)."""
+    seen: list[set] = [set() for _ in range(n)]
     for r in rows:
-        seen[r["candidate"]] = True
-        ok[r["candidate"]] = ok[r["candidate"]] and bool(r["passed"])
-    return [a and b for a, b in zip(ok, seen)]
+        seen[r["candidate"]].add(r["status"])
+    out = []
+    for s in seen:
+        out.append(next((k for k in ("escaped", "unstable", "displaced") if k in s), "held" if s else "unstable"))
+    return out
 
 
-def confusion(verdicts: list[str], rows: list[dict]) -> dict:
-    """The table *geometric verdict × physical outcome* (``held`` = passed every test and direction,
-    ``failed`` otherwise), per test type as well, and the agreement: the fraction of candidates where
-    "verdict is grasp" ⇔ "held". JSON-serialisable."""
+def _env_reason(r: dict) -> str:
+    """One environment's outcome in words: which test, how far, when."""
+    where = f"{r['test']} {math.degrees(r['direction_angle']):.0f}°" if r["test"] != "transport" else "transport"
+    far = (f"moved up to {r['max_displacement'] * 1e3:.1f} mm / {math.degrees(r['max_rotation']):.1f}°, "
+           f"{r['final_displacement'] * 1e3:.1f} mm / {math.degrees(r['final_rotation']):.1f}° after the recovery "
+           f"(tolerance {r['hold_distance'] * 1e3:.1f} mm / {math.degrees(r['hold_angle']):.1f}°)")
+    if r["status"] == "escaped":
+        return f"{where}: escaped at {r['escape_time']:.2f} s; {far}"
+    if r["status"] == "unstable":
+        return f"{where}: unstable (the simulation blew up); {far}"
+    if r["status"] == "displaced":
+        return f"{where}: displaced, beyond the tolerance from {r['exceed_time']:.2f} s; {far}"
+    return f"{where}: held; {far}"
+
+
+def _worst(sub: list[dict], status: str | None) -> list[dict]:
+    """Environments of one candidate with ``status`` (all if None), the farthest first."""
+    pick = [r for r in sub if status is None or r["status"] == status]
+    return sorted(pick, key=lambda r: -np.nan_to_num(r["max_displacement"], nan=np.inf, posinf=np.inf))
+
+
+def _disagreement(c: int, verdict: str, outcome: str, sub: list[dict], label: str | None) -> list[dict]:
+    """The disagreements of candidate ``c`` (one per claim it breaks: ``caged`` ⇔ not ``escaped``,
+    ``grasp`` ⇔ ``held``), each with its reason from the environments that decide it."""
+    out = []
+    caged, held = verdict in CAGED, outcome == "held"
+    if verdict in DECIDED and (outcome == "unstable" or caged == (outcome == "escaped")):
+        if outcome == "unstable":
+            claim, envs = "cage", _worst(sub, "unstable")
+        elif caged:
+            claim, envs = "cage", _worst(sub, "escaped")          # certified caged, yet it escaped
+        else:
+            claim, envs = "cage", _worst(sub, None)               # not caged, yet it never escaped
+        out.append((claim, envs))
+    if verdict in DECIDED and (verdict == "grasp") != held:
+        envs = _worst([r for r in sub if r["status"] != "held"], None) if verdict == "grasp" else _worst(sub, None)
+        out.append(("grasp", envs))
+    rows = []
+    for claim, envs in out:
+        expected = {"cage": "not escaped" if caged else "escaped",
+                    "grasp": "held" if verdict == "grasp" else "not held"}[claim]
+        reasons = [_env_reason(r) for r in envs]
+        rows.append({"candidate": c, "label": label, "verdict": verdict, "outcome": outcome, "claim": claim,
+                     "expected": expected, "environments": len(envs),
+                     "reason": "; ".join(reasons[:3]) + (f"; and {len(reasons) - 3} more" if len(reasons) > 3 else "")})
+    return rows
+
+
+def confusion(verdicts: list[str], rows: list[dict], labels: list[str] | None = None) -> dict:
+    """Geometry against physics, like with like (JSON-serialisable).
+
+    ``table``: geometric verdict × candidate outcome (:func:`candidate_outcomes`: ``held`` /
+    ``displaced`` / ``escaped`` / ``unstable``). Two agreements over the candidates with a decided
+    verdict (``grasp``, ``cage_only``, ``not_caged``): ``cage_agreement``, "caged (``grasp`` or
+    ``cage_only``)" ⇔ "not ``escaped`` in any test", and ``grasp_agreement``, "``grasp``" ⇔ "``held`` in
+    every test" (``agreement`` is the grasp agreement too); an ``unstable`` candidate agrees with no
+    claim. ``disagreements``: one entry per broken claim, with the reason (which test and direction,
+    how far, when; ``labels[c]`` names candidate ``c``). ``per_test``: environment counts per test
+    and status."""
     n = len(verdicts)
-    held = held_all(rows, n)
+    outcomes = candidate_outcomes(rows, n)
     table: dict[str, dict[str, int]] = {}
-    for v, h in zip(verdicts, held):
-        cell = table.setdefault(v, {"held": 0, "failed": 0})
-        cell["held" if h else "failed"] += 1
-    agree = sum((v == "grasp") == h for v, h in zip(verdicts, held))
+    for v, o in zip(verdicts, outcomes):
+        cell = table.setdefault(v, {s: 0 for s in protocol.STATUSES})
+        cell[o] += 1
+    by_cand: list[list[dict]] = [[] for _ in range(n)]
+    for r in rows:
+        by_cand[r["candidate"]].append(r)
+    decided = [c for c in range(n) if verdicts[c] in DECIDED]
+    cage_ok = [outcomes[c] != "unstable" and (verdicts[c] in CAGED) == (outcomes[c] != "escaped") for c in decided]
+    grasp_ok = [(verdicts[c] == "grasp") == (outcomes[c] == "held") for c in decided]
+    disagreements = []
+    for c in range(n):
+        disagreements += _disagreement(c, verdicts[c], outcomes[c], by_cand[c], labels[c] if labels else None)
     per_test: dict[str, dict] = {}
     for test in dict.fromkeys(r["test"] for r in rows):
         sub = [r for r in rows if r["test"] == test]
-        passed = [r["passed"] for r in sub]
-        status = {s: sum(r["status"] == s for r in sub) for s in ("held", "escaped", "unstable")}
-        per_test[test] = {"environments": len(sub), "passed": int(sum(passed)), **status}
-    tp = sum(v == "grasp" and h for v, h in zip(verdicts, held))
+        status = {s: sum(r["status"] == s for r in sub) for s in protocol.STATUSES}
+        per_test[test] = {"environments": len(sub), "passed": int(sum(r["passed"] for r in sub)), **status}
+    frac = (lambda ok: sum(ok) / len(ok) if ok else math.nan)
+    caged = [c for c in range(n) if verdicts[c] in CAGED]
+    not_caged = [c for c in range(n) if verdicts[c] == "not_caged"]
     return {
         "table": table,
         "candidates": n,
-        "held": int(sum(held)),
-        "agreement": (agree / n) if n else math.nan,
-        "grasp_held": int(tp),
+        "decided": len(decided),
+        "held": int(sum(o == "held" for o in outcomes)),
+        "cage_agreement": frac(cage_ok),
+        "grasp_agreement": frac(grasp_ok),
+        "agreement": frac(grasp_ok),
+        "grasp_held": int(sum(v == "grasp" and o == "held" for v, o in zip(verdicts, outcomes))),
         "grasp_total": int(sum(v == "grasp" for v in verdicts)),
+        "caged_escaped": int(sum(outcomes[c] == "escaped" for c in caged)),
+        "caged_total": len(caged),
+        "not_caged_escaped": int(sum(outcomes[c] == "escaped" for c in not_caged)),
+        "not_caged_total": len(not_caged),
         "per_test": per_test,
-        "held_per_candidate": [bool(h) for h in held],
+        "outcome_per_candidate": outcomes,
+        "held_per_candidate": [o == "held" for o in outcomes],
+        "disagreements": disagreements,
     }
 
 

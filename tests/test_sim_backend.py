@@ -1,0 +1,79 @@
+"""The verification backend chosen for the machine (``verify.backend: auto``), and quiet imports."""
+
+import json
+import os
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import pytest
+
+from cagejax.sim import parse_verify, resolve_backend
+from cagejax.sim import spec as sim_spec
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _devices(*platforms):
+    return [SimpleNamespace(platform=p, id=i) for i, p in enumerate(platforms)]
+
+
+@pytest.mark.parametrize("platforms,chosen", [
+    (("cpu",), "mujoco"), (("cpu", "cpu"), "mujoco"), (("gpu",), "mjx"), (("gpu", "gpu"), "mjx"),
+    (("tpu",), "mjx"), (("cpu", "gpu"), "mjx")])
+def test_auto_picks_mjx_only_with_an_accelerator(platforms, chosen):
+    assert resolve_backend("auto", _devices(*platforms)) == chosen
+    assert resolve_backend("mjx", _devices(*platforms)) == "mjx"          # explicit values are kept
+    assert resolve_backend("mujoco", _devices(*platforms)) == "mujoco"
+
+
+def test_auto_reads_jax_devices(monkeypatch):
+    """Without an explicit list the choice follows ``jax.devices()`` (mocked: with and without a GPU)."""
+    import jax
+    monkeypatch.setattr(jax, "devices", lambda *a, **k: _devices("gpu"))
+    assert resolve_backend("auto") == "mjx"
+    monkeypatch.setattr(jax, "devices", lambda *a, **k: _devices("cpu"))
+    assert resolve_backend("auto") == "mujoco"
+    assert sim_spec.accelerator_platforms() == []
+
+
+def test_default_and_shipped_configs_do_not_hard_code_the_backend():
+    import glob
+
+    import yaml
+    assert parse_verify(None).backend == "auto" and parse_verify({}).backend == "auto"
+    for path in glob.glob(os.path.join(ROOT, "configs", "*.yaml")):
+        with open(path) as f:
+            data = yaml.safe_load(f)
+        assert "backend" not in (data.get("verify") or {}), path
+
+
+def test_cli_prints_and_records_the_chosen_backend(tmp_path, monkeypatch, capsys):
+    """``cagejax verify`` on a finished one-point sweep on this CPU machine: auto -> classic MuJoCo,
+    said on stdout and in summary.json; an explicit --backend is kept as asked."""
+    import jax
+
+    from cagejax import cli
+    monkeypatch.setattr(jax, "devices", lambda *a, **k: _devices("cpu"))
+    out = str(tmp_path / "run")
+    cfg = os.path.join(ROOT, "configs", "fig4_cross_parallel_gripper.yaml")
+    sets = ["--set", "sweep.width=[0.044]", "--set", "grid.resolution=[64, 64, 32]",
+            "--set", "verify.tests=[drop]", "--set", "verify.directions=1", "--set", "verify.drop_time=0.05"]
+    assert cli.main(["verify", cfg, "--out", out, "--quiet", *sets]) == 0
+    text = capsys.readouterr().out
+    assert "backend mujoco (auto: no GPU/TPU for JAX)" in text
+    with open(os.path.join(out, "summary.json")) as f:
+        entry = json.load(f)["verification"]
+    assert entry["backend"] == "mujoco" and entry["backend_requested"] == "auto"
+    assert cli.main(["verify", out, "--quiet", "--backend", "mujoco"]) == 0
+    assert "backend mujoco\n" in capsys.readouterr().out
+
+
+def test_mjx_import_prints_nothing():
+    """MJX probes its optional Warp backend on import and prints "Failed to import warp" when it is
+    absent; cagejax's import of MJX must print nothing (it never uses Warp)."""
+    code = "from cagejax.sim.backends import import_mjx; import_mjx(); import jax; jax.devices()"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT,
+                         env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout == "" and "warp" not in res.stderr.lower(), (res.stdout, res.stderr)
