@@ -1,4 +1,4 @@
-"""Benchmark of the verification backends (issue 4): env-steps/s of MJX at batch 256 against classic
+"""Benchmark of the verification backends: env-steps/s of MJX at batch 256 against classic
 MuJoCo (``mujoco.rollout``, 2 threads) on the same model and protocol, in one run, and MJX compile
 time on a first run (empty persistent cache) against a second run (cache filled): the first
 ``verify()`` call of a fresh process minus a second, warm one.
@@ -6,7 +6,8 @@ time on a first run (empty persistent cache) against a second run (cache filled)
     python bench/verify.py [--repeats 3] [--seconds 0.3] [--json out.json]
 
 Workload: fig4 cross in the parallel gripper, 32 widths from 36 to 62 mm × drop in 8 directions =
-256 environments (one MJX chunk), close 0.3 s + settle 0.1 s + ``--seconds`` of drop. Every figure
+256 environments (one MJX chunk), close 0.3 s + settle 0.1 s + ``--seconds`` of drop (no recovery
+phase after it). Both backends are named explicitly (``verify.backend: auto`` would pick one). Every figure
 is a median over ``--repeats`` warm runs. Never a timed assertion.
 """
 
@@ -46,7 +47,8 @@ def workload(seconds: float):
     from cagejax.sim import VerifySpec
     widths = np.linspace(0.036, 0.062, 32)
     scenes = [load_scene("configs/fig4_cross_parallel_gripper.yaml", [f"hand.params.width={w:.5f}"]) for w in widths]
-    return scenes, VerifySpec(tests=("drop",), drop_time=seconds)
+    # no load-free recovery after the drop (0 s): the workload of the figures in bench/README.md
+    return scenes, VerifySpec(tests=("drop",), drop_time=seconds, recovery_time=0.0, recovery_periods=0.0)
 
 
 def main() -> None:
