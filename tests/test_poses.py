@@ -19,6 +19,7 @@ from cagejax.poses import (
     direction_cells,
     motion_bound,
     quat_angle,
+    quat_from_axis_angle,
     quat_multiply,
     rotation_between,
     rotation_cells,
@@ -36,11 +37,13 @@ def random_quats(rng, n):
 
 
 def random_se2(rng, shape):
-    return SE2.from_xytheta(jnp.asarray(np.concatenate([rng.normal(size=shape + (2,)), rng.uniform(-7, 7, shape + (1,))], -1), jnp.float32))
+    xy, theta = rng.normal(size=shape + (2,)), rng.uniform(-7, 7, shape + (1,))
+    return SE2.from_xytheta(jnp.asarray(np.concatenate([xy, theta], -1), jnp.float32))
 
 
 def random_se3(rng, shape):
-    return SE3.from_pos_quat(rng.normal(size=shape + (3,)).astype(np.float32), rng.normal(size=shape + (4,)).astype(np.float32))
+    pos, quat = rng.normal(size=shape + (3,)), rng.normal(size=shape + (4,))
+    return SE3.from_pos_quat(pos.astype(np.float32), quat.astype(np.float32))
 
 
 def close(a, b, tol=2e-5):
@@ -140,7 +143,8 @@ def test_float64_stays_float64():
         np.testing.assert_allclose(np.asarray(m.as_matrix()), np.broadcast_to(np.eye(4), (4, 4, 4)), atol=1e-13)
         b = SE2.from_xytheta(rng.normal(size=(4, 3)))
         assert (b @ b.inverse()).xytheta.dtype == jnp.float64
-        np.testing.assert_allclose(np.asarray((b @ b.inverse()).as_matrix()), np.broadcast_to(np.eye(3), (4, 3, 3)), atol=1e-13)
+        eye = np.broadcast_to(np.eye(3), (4, 3, 3))
+        np.testing.assert_allclose(np.asarray((b @ b.inverse()).as_matrix()), eye, atol=1e-13)
         p = rng.normal(size=(4, 3))
         assert (a @ p).dtype == jnp.float64
 
@@ -227,7 +231,8 @@ def test_cell_radius_sound_and_tight(name):
         np.testing.assert_allclose(dc + RADIUS_MARGIN, r, rtol=0, atol=1e-12)
         # and no point of a dense lattice over the whole cell (faces included) is farther
         k = 9
-        t = (np.stack(np.meshgrid(*[np.arange(k)] * (cells.dim - 1), indexing="ij"), -1).reshape(-1, cells.dim - 1) + 0.0) / (k - 1)
+        lattice = np.meshgrid(*[np.arange(k)] * (cells.dim - 1), indexing="ij")
+        t = np.stack(lattice, -1).reshape(-1, cells.dim - 1) / (k - 1)
         lo, hi = cells.box(level, pick[:5])
         u = lo[:, None] + (hi - lo)[:, None] * t
         vec = cells._embed(np.broadcast_to(pick[:5, None, 0], u.shape[:-1]), u)
@@ -255,6 +260,25 @@ def test_face_neighbours_symmetric_and_glued(name):
             assert ns_set == set(map(tuple, cells.facet_sharing(level, c)))
             if cells.side(level) >= 3:
                 assert len(ns_set) == 2 * (cells.dim - 1)
+
+
+@pytest.mark.parametrize("name", SPACES)
+def test_cells_around_a_vertex_are_face_connected(name):
+    """Why a flood through face neighbours misses no path: the cells at any grid vertex (where cube
+    faces meet too) form one face-connected group."""
+    cells = SPACES[name]
+    for level in (0,) if cells.base > 1 else (0, 1):
+        n = cells.side(level)
+        for c in cells.all_cells(level):
+            for _, vertex in cells._corner_vertices(n, tuple(c)):
+                star = cells._vertex_cells(n, vertex)
+                seen = {min(star)}
+                frontier = list(seen)
+                while frontier:
+                    step = {tuple(x) for f in frontier for x in cells.face_neighbours(level, np.array(f))}
+                    frontier = [x for x in step if x in star and x not in seen]
+                    seen |= set(frontier)
+                assert seen == star, (c, vertex)
 
 
 @pytest.mark.parametrize("name", SPACES)
@@ -461,8 +485,6 @@ def test_ball_and_image_covers():
         axis = rng.normal(size=(3000, 3))
         angle = radius * rng.uniform(0, 1, 3000) ** (1 / 3)
         with jax.enable_x64(True):
-            from cagejax.poses import quat_from_axis_angle
-
             q = np.asarray(quat_multiply(centre, quat_from_axis_angle(axis, angle)))
         assert rotation_distance(q, centre).max() <= radius + 1e-12
         assert set(map(tuple, cells.locate(level, q))) <= cover
@@ -494,7 +516,8 @@ def test_direction_cells_pose_a_body_of_revolution():
         with jax.enable_x64(True):
             centre_pose = rotation_from_z(c)
             poses = quat_multiply(rotation_between(c, v), centre_pose)
-            np.testing.assert_allclose(np.asarray(SE3.from_pos_quat(np.zeros(3), poses) @ np.array([0.0, 0, 1])), v, atol=1e-12)
+            axis = np.asarray(SE3.from_pos_quat(np.zeros(3), poses) @ np.array([0.0, 0, 1]))
+            np.testing.assert_allclose(axis, v, atol=1e-12)
             moved = np.asarray(SE3.from_pos_quat(np.zeros(3), poses[:, None]) @ pts)
             at_centre = np.asarray(SE3.from_pos_quat(np.zeros(3), centre_pose) @ pts)
         assert np.linalg.norm(moved - at_centre, axis=-1).max() <= motion_bound(np.zeros(3), beta, rho) + 1e-12
@@ -502,4 +525,5 @@ def test_direction_cells_pose_a_body_of_revolution():
         for d in ([0.0, 0, 1], [0.0, 0, -1], [1.0, 0, 0], [0.3, -0.2, -0.9]):
             d = np.asarray(d) / np.linalg.norm(d)
             q = rotation_from_z(d)
-            np.testing.assert_allclose(np.asarray(SE3.from_pos_quat(np.zeros(3), q) @ np.array([0.0, 0, 1])), d, atol=1e-12)
+            axis = np.asarray(SE3.from_pos_quat(np.zeros(3), q) @ np.array([0.0, 0, 1]))
+            np.testing.assert_allclose(axis, d, atol=1e-12)

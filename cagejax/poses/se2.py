@@ -28,6 +28,8 @@ class SE2:
         """From an array ``[..., 3]``, or from ``x, y, theta`` arrays that broadcast."""
         if y is None and theta is None:
             return SE2(jnp.asarray(x))
+        if y is None or theta is None:
+            raise ValueError("SE2.from_xytheta takes one [..., 3] array or all of x, y, theta")
         x, y, theta = jnp.broadcast_arrays(jnp.asarray(x), jnp.asarray(y), jnp.asarray(theta))
         return SE2(jnp.stack([x, y, theta], -1))
 

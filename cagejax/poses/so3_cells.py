@@ -230,7 +230,11 @@ class CubeSurfaceCells:
     def face_neighbours(self, level: int, cells) -> np.ndarray:
         """The ``2(dim − 1)`` cells sharing a facet with each cell, ``[..., 2(dim − 1), dim]``, ordered
         (coordinate 0 −, coordinate 0 +, coordinate 1 −, ...). Across a cube edge the explicit gluing of the
-        module docstring applies. At tiny sides (``side(level) == 1``) entries may repeat."""
+        module docstring applies. At tiny sides (``side(level) == 1``) entries may repeat.
+
+        They suffice for connectivity: the cells whose closures hold any one point are face-connected
+        among themselves (the cube's surface is a manifold; tested at every grid vertex), so a
+        continuous path meets a chain of face-adjacent cells, each holding a point of the path."""
         cells = np.asarray(cells, np.int64)
         n = self.side(level)
         out = []
