@@ -309,3 +309,26 @@ def test_decomposition_tightens_with_tolerance():
         coarse, fine = s.decomposition(2e-3), s.decomposition(2e-4)
         assert fine.deviation <= 2e-4 < coarse.deviation or coarse.deviation <= 2e-4
         assert fine.deviation < coarse.deviation
+
+
+@pytest.mark.parametrize("name", sorted(PARAMS))
+def test_jit_pytree_and_finite_gradients(name):
+    """A shape is a pytree (passes through jit, same values); gradients are finite with norm <= 1,
+    also on the axis and at the origin (safe norms)."""
+    import jax
+    s = shape(name)
+    rng = np.random.default_rng(9)
+    pts = np.concatenate([rng.uniform(-1.2, 1.2, size=(300, 3)) * s.bounds()[1],
+                          [[0, 0, 0], [0, 0, 0.01], [0, 0, -0.02], [0.01, 0, 0]]])
+    f = jax.jit(lambda sh, p: sh.sdf(p))
+    np.testing.assert_allclose(np.asarray(f(s, _p(pts))), np.asarray(s.sdf(_p(pts))), atol=1e-7)
+    g = np.asarray(jax.jit(jax.vmap(jax.grad(lambda p: s.sdf(p))))(_p(pts)))
+    assert np.all(np.isfinite(g)) and np.all(np.linalg.norm(g, axis=1) <= 1 + 1e-4)
+
+
+def test_bad_spacing_raises():
+    s = shape("cup")
+    for bad in (0.0, -0.001, float("nan")):
+        with pytest.raises(ValueError, match="spacing"):
+            s.boundary_samples(bad)
+    assert len(s.boundary_samples(np.float32(0.004))) > 0

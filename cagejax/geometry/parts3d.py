@@ -15,6 +15,8 @@ Rows, in metres, hand frame (float32):
 - ``tori[Nt, 8]``: centre (3), axis (3, unit), major radius, minor radius (a ball of the minor radius
   swept along the circle of the major radius about the axis).
 
+The methods take one hand's parts (rows ``[N, k]``, no leading batch axes; ``vmap`` over hands).
+
 Guarantees of :meth:`Parts3D.sdf` (the min over the active primitives of their exact SDFs): it is
 1-Lipschitz; outside the union it equals the Euclidean distance to the union exactly; inside it is
 negative with magnitude at most the distance to the union's complement (a bound: it never overstates

@@ -158,6 +158,11 @@ def _piece_length(piece) -> float:
     return abs(piece[2] * (piece[4] - piece[3]))
 
 
+def _check_spacing(spacing: float) -> None:
+    if not (isinstance(spacing, (int, float, np.floating)) and math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"sample spacing = {spacing!r}: must be a positive length in metres")
+
+
 def revolution_samples(meridian, spacing: float) -> np.ndarray:
     """Samples on the surface swept by revolving the meridian pieces about the z axis, every surface
     point within ``spacing / 2`` of one.
@@ -170,6 +175,7 @@ def revolution_samples(meridian, spacing: float) -> np.ndarray:
     <= |M − S|² + ρ_M ρ_S (π / k)²``. With ``k >= π √(8 ρ_S (ρ_S + a/2)) / spacing`` (one point where
     ``ρ_S = 0``) both terms are at most ``spacing² / 8``, so ``|P − Q| <= spacing / 2``.
     """
+    _check_spacing(spacing)
     a = spacing / math.sqrt(2.0)
     out = []
     for piece in meridian:
@@ -190,6 +196,7 @@ def unit_sphere_samples(spacing: float) -> np.ndarray:
 def face_grid(origin, du, dv, spacing: float) -> np.ndarray:
     """Grid on the rectangle ``origin + s du + t dv`` (``s, t`` in [0, 1]), edges included, steps at
     most ``spacing / √2`` in each direction: every point of it within ``spacing / 2`` of a node."""
+    _check_spacing(spacing)
     du, dv = np.asarray(du, float), np.asarray(dv, float)
     a = spacing / math.sqrt(2.0)
     nu = max(1, math.ceil(np.linalg.norm(du) / a))
