@@ -208,6 +208,7 @@ def test_motion_bound_in_a_kernel():
 SPACES = {
     "so3": rotation_cells(),
     "so3_base3": rotation_cells(base=3),
+    "so3_plain": rotation_cells(equiangular=False),
     "s2": direction_cells(),
     "s2_flip": direction_cells(flip=True),
 }
@@ -358,6 +359,9 @@ def test_covering_radii():
         r = cells.max_radius(level)
         assert 0.9 <= r / uniform_covering_figure(n) <= 1.15, (level, math.degrees(r))
     assert abs(math.degrees(uniform_covering_figure(4608)) - 14.0) < 1e-9
+    # plain Rodrigues cuts cover worse, ~1.25x the equi-angular radius
+    plain = rotation_cells(equiangular=False)
+    assert 1.15 < plain.max_radius(3) / cells.max_radius(3) < 1.35
     # counts nearest the reference grids: 4·(3·2^L)³ = 864, 6912 ...
     b3 = rotation_cells(base=3)
     assert 0.9 <= b3.max_radius(1) / uniform_covering_figure(b3.count(1)) <= 1.15

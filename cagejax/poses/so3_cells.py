@@ -9,8 +9,9 @@ faces ``f = 1, 2, 3`` the same construction with another component held at 1. A 
 intervals, so each cell has ``2^(D−1)`` children that tile it exactly. The cut points are equi-angular:
 the interval ``[a_k, a_(k+1)]`` of ``a = −1 + 2k/n`` becomes ``[tan(π a_k/4), tan(π a_(k+1)/4)]`` in ``u``,
 which makes the cells near the face centre and near its edges much closer in size than plain Rodrigues
-cuts (covering radius ~0.8× at the same count). Because this warp acts on each coordinate separately, a
-cell is still an axis-aligned box in ``u``, which is all the radius proof below needs.
+cuts (covering radius ~0.8× at the same count; ``equiangular=False`` gives the plain cuts). Because this
+warp acts on each coordinate separately, a cell is still an axis-aligned box in ``u``, which is all the
+radius proof below needs.
 
 ``q`` and ``−q`` are the same rotation, so SO(3) uses the 4 faces ``q_f = +1`` (``antipodal``); S² uses
 all 6 faces ``(axis, sign)``; S² with the flip ``v ~ −v`` (a body of revolution that is also symmetric
@@ -80,16 +81,25 @@ class CubeSurfaceCells:
     Cells at a level are integer arrays ``[..., dim]``: column 0 the face id, then ``dim − 1`` indices in
     ``[0, side(level))``. Face ids: ``f`` (axis f, sign +) when ``antipodal``, else ``2f`` (axis f, +) and
     ``2f + 1`` (axis f, −). ``factor``: distance = factor × angle between vectors (2 for quaternions).
+    ``equiangular``: cut at ``tan(π a/4)`` (default) or, if False, at plain, evenly spaced ``u``.
     """
 
     dim: int
     antipodal: bool
     factor: float
     base: int = 1
+    equiangular: bool = True
 
     def __post_init__(self):
         if self.dim < 2 or self.base < 1:
             raise ValueError(f"dim = {self.dim}, base = {self.base}: need dim >= 2 and base >= 1")
+
+    def _warp(self, a):
+        """Face coordinate ``u`` of the cut parameter ``a ∈ [−1, 1]`` (equi-angular or plain)."""
+        return _warp(a) if self.equiangular else np.asarray(a, np.float64)
+
+    def _unwarp(self, u):
+        return _unwarp(u) if self.equiangular else np.asarray(u, np.float64)
 
     # -- counts and layout -------------------------------------------------------------------------
     @property
@@ -149,13 +159,13 @@ class CubeSurfaceCells:
         cells = np.asarray(cells, np.int64)
         n = self.side(level)
         idx = cells[..., 1:]
-        return _warp(-1.0 + 2.0 * idx / n), _warp(-1.0 + 2.0 * (idx + 1) / n)
+        return self._warp(-1.0 + 2.0 * idx / n), self._warp(-1.0 + 2.0 * (idx + 1) / n)
 
     def centre(self, level: int, cells) -> np.ndarray:
         """Unit centre vectors ``[..., dim]`` (image of the centre of the equi-angular interval box)."""
         cells = np.asarray(cells, np.int64)
         n = self.side(level)
-        u = _warp(-1.0 + (2.0 * cells[..., 1:] + 1.0) / n)
+        u = self._warp(-1.0 + (2.0 * cells[..., 1:] + 1.0) / n)
         v = self._embed(cells[..., 0], u)
         return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
@@ -191,7 +201,7 @@ class CubeSurfaceCells:
         sign = np.where(vf < 0, -1, 1)
         w = v * sign[..., None] if self.antipodal else v
         u = np.take_along_axis(w, self._others(axis), -1) / np.abs(vf)[..., None]
-        idx = np.clip(np.floor((_unwarp(u) + 1.0) * 0.5 * n), 0, n - 1).astype(np.int64)
+        idx = np.clip(np.floor((self._unwarp(u) + 1.0) * 0.5 * n), 0, n - 1).astype(np.int64)
         face = self._face_id(axis, 1 if self.antipodal else sign)
         return np.concatenate([np.asarray(face)[..., None], idx], -1)
 
@@ -357,17 +367,17 @@ class CubeSurfaceCells:
         n = self.side(level)
         t = rng.random(cells.shape[:-1] + (count, self.dim - 1))
         a = -1.0 + 2.0 * (cells[..., None, 1:] + t) / n
-        v = self._embed(np.broadcast_to(cells[..., None, 0], t.shape[:-1]), _warp(a))
+        v = self._embed(np.broadcast_to(cells[..., None, 0], t.shape[:-1]), self._warp(a))
         return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def rotation_cells(base: int = 1) -> CubeSurfaceCells:
+def rotation_cells(base: int = 1, equiangular: bool = True) -> CubeSurfaceCells:
     """Cells of SO(3): the 4 faces of the quaternion cube with ``q ~ −q`` (vectors are unit quaternions
     ``[w, x, y, z]``; distance = rotation angle of ``p⁻¹q``). ``count(L) = 4·(base·2^L)³``."""
-    return CubeSurfaceCells(dim=4, antipodal=True, factor=2.0, base=base)
+    return CubeSurfaceCells(dim=4, antipodal=True, factor=2.0, base=base, equiangular=equiangular)
 
 
-def direction_cells(base: int = 1, flip: bool = False) -> CubeSurfaceCells:
+def direction_cells(base: int = 1, flip: bool = False, equiangular: bool = True) -> CubeSurfaceCells:
     """Cells of S² (axis directions of a body of revolution): the cube-sphere, 6 faces,
     ``count(L) = 6·(base·2^L)²``; with ``flip`` (``v ~ −v``, a body also symmetric across its mid-plane)
     the 3 faces of the projective plane, half as many cells. Distance = angle between directions.
@@ -376,7 +386,7 @@ def direction_cells(base: int = 1, flip: bool = False) -> CubeSurfaceCells:
     turn about the axis places the same set). Every direction ``v'`` of a cell of radius ``β`` about ``c``
     is reached from the centre's pose by a rotation by ``∠(c, v') ≤ β`` (the shortest turn ``c → v'``), so
     the cell's motion bound uses ``α = β``."""
-    return CubeSurfaceCells(dim=3, antipodal=flip, factor=1.0, base=base)
+    return CubeSurfaceCells(dim=3, antipodal=flip, factor=1.0, base=base, equiangular=equiangular)
 
 
 def uniform_covering_figure(count: int) -> float:
