@@ -280,6 +280,13 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
         vspec = vspec.replace(backend=args.backend)
     asked = vspec.backend
     vspec = vspec.replace(backend=resolve_backend(vspec.backend))
+    if vspec.backend == "mjx":
+        from .config import ConfigError
+        from .sim.backends import mjx_import_error
+        missing = mjx_import_error()
+        if missing:
+            raise ConfigError(getattr(args, "config", out), "verify.backend", "mjx",
+                              f"MJX cannot be imported ({missing}): install mujoco-mjx, or use mujoco")
     if not rows:
         print("  verify: no candidates or controls to verify")
         return None

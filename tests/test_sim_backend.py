@@ -68,6 +68,18 @@ def test_cli_prints_and_records_the_chosen_backend(tmp_path, monkeypatch, capsys
     assert cli.main(["verify", out, "--quiet", "--backend", "mujoco"]) == 0
     assert "backend mujoco\n" in capsys.readouterr().out
 
+    # MJX asked for but not importable: one line naming the key and the reason, exit 2; auto falls
+    # back to classic MuJoCo even with a GPU
+    from cagejax.sim import backends
+
+    def missing():
+        raise ImportError("No module named 'mujoco.mjx'")
+    monkeypatch.setattr(backends, "import_mjx", missing)
+    assert cli.main(["verify", out, "--quiet", "--backend", "mjx"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "verify.backend" in err and "No module named 'mujoco.mjx'" in err, err
+    assert resolve_backend("auto", _devices("gpu")) == "mujoco"
+
 
 def test_mjx_import_prints_nothing():
     """MJX probes its optional Warp backend on import and prints "Failed to import warp" when it is

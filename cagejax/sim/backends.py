@@ -41,6 +41,15 @@ def import_mjx():
     return mjx
 
 
+def mjx_import_error() -> str | None:
+    """Why MJX cannot be imported here (one line), or None when it can."""
+    try:
+        import_mjx()
+    except ImportError as e:
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
 def _chunks(order: np.ndarray, size: int):
     for i in range(0, len(order), size):
         idx = order[i:i + size]

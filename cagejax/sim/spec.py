@@ -207,11 +207,15 @@ def accelerator_platforms(devices=None) -> list[str]:
 
 def resolve_backend(backend: str, devices=None) -> str:
     """The backend a spec's ``backend`` runs on this machine: ``auto`` is ``mjx`` where JAX has a GPU
-    or TPU device (``devices``, default ``jax.devices()``), classic ``mujoco`` otherwise (MJX on a CPU
-    ran 14× slower than classic MuJoCo, bench/README.md); ``mjx`` and ``mujoco`` are kept."""
+    or TPU device (``devices``, default ``jax.devices()``) and MJX imports, classic ``mujoco``
+    otherwise (MJX on a CPU ran 14× slower than classic MuJoCo, bench/README.md); ``mjx`` and
+    ``mujoco`` are kept."""
     if backend != "auto":
         return backend
-    return "mjx" if accelerator_platforms(devices) else "mujoco"
+    if not accelerator_platforms(devices):
+        return "mujoco"
+    from .backends import mjx_import_error
+    return "mujoco" if mjx_import_error() else "mjx"
 
 
 def _number(v: Any) -> bool:
