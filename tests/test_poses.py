@@ -77,7 +77,8 @@ def test_batch_axes_broadcast_and_transforms(random_pose, dim):
     a, b = random_pose(rng, (4, 1)), random_pose(rng, (3,))
     ab = a @ b
     assert ab.as_matrix().shape == (4, 3, dim + 1, dim + 1)
-    close(ab.as_matrix()[2, 1], (random_pose(np.random.default_rng(2), (4, 1)) @ b).as_matrix()[2, 1])
+    one = jax.tree_util.tree_map(lambda x: x[2, 0], a) @ jax.tree_util.tree_map(lambda x: x[1], b)
+    close(ab.as_matrix()[2, 1], one.as_matrix())
     close(ab.as_matrix(), np.asarray(a.as_matrix()) @ np.asarray(b.as_matrix()))
     pts = rng.normal(size=(7, 1, 1, dim)).astype(np.float32)  # broadcasts against the (4, 3) poses
     assert (ab @ pts).shape == (7, 4, 3, dim)
