@@ -332,3 +332,24 @@ def test_bad_spacing_raises():
         with pytest.raises(ValueError, match="spacing"):
             s.boundary_samples(bad)
     assert len(s.boundary_samples(np.float32(0.004))) > 0
+
+
+@pytest.mark.parametrize("name", ["dumbbell", "bulb", "cup"])
+def test_exact_inside_at_the_junctions(name):
+    """Where the pieces of a union meet (a ball's cap hidden in the bar or neck, the cup's inner
+    corner), ``min`` of the pieces' SDFs would understate the depth; the SDF is exact there too."""
+    p = PARAMS[name]
+    if name == "dumbbell":
+        s_ = math.sqrt(p["ball_radius"] ** 2 - p["bar_radius"] ** 2)
+        centre = [0.0, 0.0, p["bar_length"] / 2 - p["ball_radius"]]
+        size = p["ball_radius"] - s_ + 0.003
+    elif name == "bulb":
+        centre = [0.0, 0.0, -p["neck_length"] / 2 + p["ball_radius"]]
+        size = 0.006
+    else:
+        centre = [p["outer_radius"] - p["wall_thickness"], 0.0, -p["height"] / 2 + p["bottom_thickness"]]
+        size = 0.004
+    rng = np.random.default_rng(10)
+    pts = np.asarray(centre) + rng.uniform(-size, size, size=(1500, 3))
+    s, pieces = shape(name), reference(name, p)
+    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=300_000, cover=3e-4, f32=F32)

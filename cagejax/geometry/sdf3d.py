@@ -188,6 +188,18 @@ def tube_z_xyz(x, y, z, inner_radius, outer_radius, half_height):
     return norm2(jnp.maximum(qr, 0.0), jnp.maximum(qz, 0.0)) + jnp.minimum(jnp.maximum(qr, qz), 0.0)
 
 
+def segment_distance_2d(u, v, u0, v0, u1, v1):
+    """Distance from the points ``(u, v)`` to the planar segment ``(u0, v0) → (u1, v1)`` (exact). With
+    ``u = ρ`` and ``v = z`` it is the distance in a meridian half-plane, used for the exact interior of
+    bodies of revolution: the 3D distance from a point to a surface of revolution equals the 2D
+    distance from its ``(ρ, z)`` to the meridian curve, because ``|P − Q|² = (ρ − ρ')² + (z − z')²
+    + 2ρρ'(1 − cos Δφ)`` is least at ``Δφ = 0``."""
+    eu, ev = u1 - u0, v1 - v0
+    wu, wv = u - u0, v - v0
+    t = jnp.clip((wu * eu + wv * ev) / jnp.maximum(eu * eu + ev * ev, 1e-30), 0.0, 1.0)
+    return norm2(wu - t * eu, wv - t * ev)
+
+
 def ellipsoid_bound_xyz(x, y, z, a, b, c):
     """A 1-Lipschitz signed bound for the ellipsoid ``(x/a)² + (y/b)² + (z/c)² <= 1``.
 

@@ -32,7 +32,7 @@ class Bulb(Shape3D):
               "neck_radius": Param("length", doc="radius of the cylindrical neck, < ball_radius (m)"),
               "neck_length": Param("length", doc="how far the neck's flat top lies above the ball's top "
                                                  "pole (m)")}
-    SDF_KIND = "exact outside"
+    SDF_KIND = "exact"
 
     @classmethod
     def validate(cls, values, prefix):
@@ -46,12 +46,25 @@ class Bulb(Shape3D):
         return float(self.ball_radius), float(self.neck_radius), float(self.neck_length)
 
     def sdf_xyz(self, x, y, z):
-        """``min`` of the ball's and the neck cylinder's exact SDFs: exact outside, a bound inside."""
+        """Exact. Outside, the ``min`` of the ball's and the neck cylinder's exact SDFs (the union's
+        distance). Inside, minus the distance to the boundary in the meridian half-plane ``(ρ, z)``
+        (:func:`~cagejax.geometry.sdf3d.segment_distance_2d`): the ball's visible arc (polar angles
+        below the neck; a direction above it is nearest to the arc's end ``(r, z_c + √(R² − r²))``), the
+        neck's side ``ρ = r`` and its top ``z = R + ℓ/2``."""
         big, r, ell = self.ball_radius, self.neck_radius, self.neck_length
-        ball = sdf3d.sphere_xyz(x, y, z + 0.5 * ell, big)
-        # neck: z from -ell/2 to big + ell/2, i.e. centred at big/2 with half height (big + ell)/2
+        zc, top = -0.5 * ell, big + 0.5 * ell
+        ball = sdf3d.sphere_xyz(x, y, z - zc, big)
+        # neck: z from zc to top, i.e. centred at big/2 with half height (big + ell)/2
         neck = sdf3d.cylinder_z_xyz(x, y, z - 0.5 * big, r, 0.5 * (big + ell))
-        return jnp.minimum(ball, neck)
+        outside = jnp.minimum(ball, neck)
+        rho = sdf3d.norm2(x, y)
+        s = jnp.sqrt(big * big - r * r)
+        dc = sdf3d.norm2(rho, z - zc)
+        arc = jnp.where(z - zc <= (s / big) * dc, jnp.abs(dc - big), sdf3d.norm2(rho - r, z - zc - s))
+        side = sdf3d.segment_distance_2d(rho, z, r, zc + s, r, top)
+        lid = sdf3d.segment_distance_2d(rho, z, 0.0, top, r, top)
+        depth = jnp.minimum(jnp.minimum(arc, side), lid)
+        return jnp.where(outside > 0, outside, -depth)
 
     def meridian(self):
         big, r, ell = self._v()

@@ -32,7 +32,7 @@ class Dumbbell(Shape3D):
               "bar_radius": Param("length", doc="radius of the bar, < ball_radius (m)"),
               "bar_length": Param("length", doc="distance between the ball centres, along z, "
                                                 "> 2 ball_radius (m)")}
-    SDF_KIND = "exact outside"
+    SDF_KIND = "exact"
 
     @classmethod
     def validate(cls, values, prefix):
@@ -50,12 +50,27 @@ class Dumbbell(Shape3D):
         return float(self.ball_radius), float(self.bar_radius), float(self.bar_length)
 
     def sdf_xyz(self, x, y, z):
-        """``min`` of the two balls' and the bar capsule's exact SDFs: exact outside, a bound inside."""
+        """Exact. Outside, the ``min`` of the two balls' and the bar capsule's exact SDFs (the union's
+        distance). Inside, minus the distance to the boundary, computed in the meridian half-plane
+        ``(ρ, z)`` (:func:`~cagejax.geometry.sdf3d.segment_distance_2d`) to its three pieces: each
+        ball's visible arc (the points of the ball's circle at polar angles not hidden by the bar; a
+        point whose direction from the centre falls in the hidden range is nearest to the arc's end
+        ``(r, ±(L/2 − √(R² − r²)))``) and the bar's side segment ``ρ = r`` between those ends."""
         big, r, length = self.ball_radius, self.bar_radius, self.bar_length
         h = 0.5 * length
         balls = jnp.minimum(sdf3d.sphere_xyz(x, y, z - h, big), sdf3d.sphere_xyz(x, y, z + h, big))
         bar = sdf3d.norm3(x, y, z - jnp.clip(z, -h, h)) - r
-        return jnp.minimum(balls, bar)
+        outside = jnp.minimum(balls, bar)
+        rho = sdf3d.norm2(x, y)
+        s = jnp.sqrt(big * big - r * r)
+        end = h - s                                  # the bar meets the balls at z = ±end, ρ = r
+        du = sdf3d.norm2(rho, z - h)                 # from the upper centre
+        dl = sdf3d.norm2(rho, z + h)
+        upper = jnp.where(z - h >= -(s / big) * du, jnp.abs(du - big), sdf3d.norm2(rho - r, z - end))
+        lower = jnp.where(z + h <= (s / big) * dl, jnp.abs(dl - big), sdf3d.norm2(rho - r, z + end))
+        side = sdf3d.segment_distance_2d(rho, z, r, -end, r, end)
+        depth = jnp.minimum(jnp.minimum(upper, lower), side)
+        return jnp.where(outside > 0, outside, -depth)
 
     def meridian(self):
         big, r, length = self._v()
