@@ -219,7 +219,7 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
     rng = np.random.default_rng(0)
     lo, hi = np.asarray(grid.lower), np.asarray(grid.upper)
     configs = jnp.asarray(lo + rng.random((n, grid.ndim)) * (hi - lo), jnp.float32)
-    args = (geom.shape, geom.rigid[0], geom.soft[0], geom.sampled[0], geom.samples, geom.hand_pose, configs)
+    args = (geom.shape, geom.rigid[0], geom.soft[0], geom.sampled[0], geom.samples, configs)
     cl.raw_clearance(*args).block_until_ready()        # compiled already by the check, unless h differs
     best, med = _best_and_median(lambda: cl.raw_clearance(*args).block_until_ready(), reps)
     import jax

@@ -2,7 +2,8 @@
 
 Pipeline of :func:`check`:
 
-1. Place the hand (at ``hand_pose``) and the object in the world frame; build the C-space grid:
+1. Work in the hand frame (the object pose is given there; ``hand_pose`` only places the result in
+   the world, see *Frames* below); build the C-space grid:
    translations over the parts' bounding box grown by the object's circumradius ρ plus a margin, and
    the rotation axis over one period of the object's rotational symmetry (dropped altogether for a
    shape with continuous symmetry, such as a disc).
@@ -20,6 +21,14 @@ Pipeline of :func:`check`:
    fill to ``Qdist``; negative = penetration needed to escape), capture measure (volume of the
    nominal ``ICS(q_obj)`` in m²·rad, counted over a full turn of θ), deformation depth (``-max c'``
    over it: how far the soft parts are squeezed at the best pose).
+
+**Frames.** Every certificate is computed in the hand frame: the grid, ``q_obj``, the hand parts and
+the kernels' float32 arithmetic see only hand-frame coordinates, whose magnitudes are those of the
+hand and the object (centimetres to a metre), never those of the hand's placement. The rounding
+allowance added to every bound follows from those magnitudes
+(:func:`cagejax.cspace.clearance.rounding_allowance`). So a verdict, and every measure, is the same
+whatever ``hand_pose`` is (bit for bit). World-frame outputs (:meth:`CSpace.to_world`, the escape
+witness in the world) are the hand pose applied to hand-frame values in float64 on the host.
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ import numpy as np
 from .cspace import clearance as _cl
 from .cspace.grid import Grid, children, upsample
 from .cspace.topology import bottleneck_fill, widest_path
-from .geometry import Parts, sampling, sdf as _sdf
+from .geometry import Parts, sampling
 from .hands.base import Hand
 from .shapes.base import Shape
 
@@ -64,7 +73,9 @@ class GridSpec:
 @dataclasses.dataclass(frozen=True)
 class Scene:
     """One hand configuration and object pose. ``pose`` = ``[x, y, θ]`` of the object in the hand
-    frame (m, rad); ``hand_pose`` places the hand in the world (for invariance checks)."""
+    frame (m, rad); ``hand_pose`` = ``[x, y, φ]`` places the hand in the world (m, rad). The check
+    itself works in the hand frame, so ``hand_pose`` changes no verdict and no measure; it only
+    places world-frame outputs (:meth:`CSpace.to_world`)."""
     shape: Shape
     pose: tuple[float, float, float]
     hand: Hand
@@ -82,26 +93,50 @@ class Scene:
 class CSpace:
     """The finest C-space fields of a check, for plots: ``fields[6, *grid.shape]`` (lower, nominal,
     upper clearance for rigid, then rigid+soft parts), the nominal fill from ``q_obj`` and the
-    certified component masks."""
+    certified component masks. ``grid`` and ``q_obj`` are in the hand frame (object configurations
+    ``[x, y(, θ)]`` relative to the hand; m, m, rad); ``hand_pose`` (the scene's, ``[x, y, φ]``)
+    maps them to the world (:meth:`to_world`)."""
     grid: Grid
     fields: np.ndarray
     fill: np.ndarray
     component_over: np.ndarray
     component_under: np.ndarray
     q_obj: np.ndarray
+    hand_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def escape_path(self):
-        """The escape witness of the nominal fill: object configurations ``[L, d]`` (world frame; m, m,
-        rad) of a shortest cell path from ``q_obj`` to the outer ring along which the nominal clearance
-        to the rigid parts never drops below the escape clearance, and that value (m). A positive value
-        is a free escape; a negative one is the least penetration of the rigid parts an escape needs.
-        ``(None, None)`` if the fill never reaches the ring."""
+    def to_world(self, configs: np.ndarray) -> np.ndarray:
+        """Hand-frame object configurations ``[..., d]`` (``d = 2``: x, y; ``d = 3``: x, y, θ) in the
+        world frame, in float64 on the host: ``p_world = R(φ) p + t``, ``θ_world = θ + φ``."""
+        return to_world(self.hand_pose, configs)
+
+    def escape_path(self, world: bool = False):
+        """The escape witness of the nominal fill: object configurations ``[L, d]`` (hand frame, or the
+        world frame with ``world=True``; m, m, rad) of a shortest cell path from ``q_obj`` to the outer
+        ring along which the nominal clearance to the rigid parts never drops below the escape
+        clearance, and that value (m). A positive value is a free escape; a negative one is the least
+        penetration of the rigid parts an escape needs. ``(None, None)`` if the fill never reaches the
+        ring."""
         g = self.grid
         cells, value = widest_path(self.fields[1], self.fill, g.cells_containing(self.q_obj), g.outer_ring(),
                                    g.periodic)
         if cells is None:
             return None, None
-        return g.centres(cells), value
+        path = g.centres(cells)
+        return (self.to_world(path) if world else path), value
+
+
+def to_world(hand_pose, configs: np.ndarray) -> np.ndarray:
+    """Hand-frame object configurations ``configs[..., d]`` (x, y and, for ``d = 3``, θ; m, m, rad)
+    placed by ``hand_pose = [x, y, φ]`` in the world, in float64 (host side)."""
+    q = np.array(configs, np.float64)
+    x, y, phi = (float(v) for v in hand_pose)
+    c, s = math.cos(phi), math.sin(phi)
+    px, py = q[..., 0].copy(), q[..., 1].copy()
+    q[..., 0] = x + c * px - s * py
+    q[..., 1] = y + s * px + c * py
+    if q.shape[-1] > 2:
+        q[..., 2] = q[..., 2] + phi
+    return q
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,17 +217,18 @@ class _Prepared:
 
 
 def _same_structure(scenes) -> None:
-    """Scenes checked together share the object, the hand family and its static structure, the hand
-    placement and the grid spec; they may differ in hand parameters and object pose."""
+    """Scenes checked together share the object, the hand family and its static structure and the
+    grid spec; they may differ in hand parameters, object pose and hand placement (which the check
+    never uses: it works in the hand frame)."""
     s0 = scenes[0]
     leaves0, tree0 = jax.tree.flatten(s0.shape)
     for s in scenes[1:]:
         leaves, tree = jax.tree.flatten(s.shape)
         same_shape = tree == tree0 and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(leaves, leaves0))
         if not same_shape or jax.tree.structure(s.hand) != jax.tree.structure(s0.hand) \
-                or tuple(s.hand_pose) != tuple(s0.hand_pose) or s.grid != s0.grid:
-            raise ValueError("scenes checked together must share the object, the hand family and its counts, "
-                             "the hand pose and the grid spec")
+                or s.grid != s0.grid:
+            raise ValueError("scenes checked together must share the object, the hand family and its counts "
+                             "and the grid spec")
 
 
 def _union_box(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -207,31 +243,53 @@ def hand_parts(hand: Hand) -> tuple:
 
 
 def hand_bounds(scene: Scene) -> np.ndarray:
-    """World bounding box ``[[xmin, ymin], [xmax, ymax]]`` of a scene's rigid and soft parts."""
-    return _parts_bounds(*jax.device_get(hand_parts(scene.hand)), scene.hand_pose)
+    """Hand-frame bounding box ``[[xmin, ymin], [xmax, ymax]]`` of a scene's rigid and soft parts (m;
+    the frame of the C-space grid)."""
+    return _parts_bounds(*jax.device_get(hand_parts(scene.hand)))
 
 
-def _parts_bounds(rigid: Parts, soft: Parts, pose) -> np.ndarray:
-    box = rigid.bounds(pose)
-    return _union_box(box, soft.bounds(pose)) if bool(np.any(np.asarray(soft.active()))) else box
+def _parts_bounds(rigid: Parts, soft: Parts) -> np.ndarray:
+    box = rigid.bounds()
+    return _union_box(box, soft.bounds()) if bool(np.any(np.asarray(soft.active()))) else box
 
 
 def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Prepared:
-    """World-frame geometry and the target grid shared by scenes of one structure (host side): the
-    grid covers the union of all their hands' bounding boxes (and ``envelope``, a box that callers
-    such as a sweep fix for all their batches), so every scene uses the same cells."""
+    """Hand-frame geometry and the target grid shared by scenes of one structure (host side): the
+    grid covers the union of all their hands' bounding boxes (and ``envelope``, a hand-frame box that
+    callers such as a sweep fix for all their batches), so every scene uses the same cells. Nothing
+    here depends on the scenes' ``hand_pose``; the float32 rounding allowance of the kernels follows
+    from the grid's, the parts' and the object's magnitudes (:func:`_cl.rounding_allowance`)."""
     _same_structure(scenes)
     s0 = scenes[0]
-    hp = jnp.asarray(s0.hand_pose, jnp.float32)
     rigids, softs = zip(*jax.device_get([hand_parts(s.hand) for s in scenes]))   # host copies, pruned below
-    bb_r = np.stack([r.bounds(s0.hand_pose) for r in rigids])
-    bb_all = np.stack([_parts_bounds(r, s, s0.hand_pose) for r, s in zip(rigids, softs)])
+    bb_r = np.stack([r.bounds() for r in rigids])
+    bb_all = np.stack([_parts_bounds(r, s) for r, s in zip(rigids, softs)])
     own = np.stack([bb_all[:, 0].min(0), bb_all[:, 1].max(0)])
     envelope = own if envelope is None else _union_box(own, np.asarray(envelope, np.float64))
+    target = target_grid(s0, envelope)
     rho = s0.shape.circumradius()
-    k = s0.shape.symmetry()
-    res = s0.grid.resolution
-    f = 2 ** s0.grid.coarse_levels
+    q = np.array([s.pose for s in scenes], np.float64)[:, :target.ndim]
+    q = target.wrap(q)
+    period = target.upper[2] - target.lower[2] if target.ndim == 3 else None
+    h = s0.grid.sample_spacing or target.motion_bound(rho)
+    rigids, softs = _present(rigids), _present(softs)
+    sampled = tuple((_cl.mirror_pairs(r), _cl.mirror_pairs(s)) for r, s in zip(rigids, softs))
+    rigids, softs, sampled = jax.device_put((rigids, softs, sampled))
+    rounding = _cl.rounding_allowance(target.lower, target.upper, bb_all, rho)
+    geom = _cl.Geometry(s0.shape, rigids, softs, sampled, _samples(s0.shape, h), h, rho, bb_r, bb_all, rounding)
+    return _Prepared(geom, target, q, period)
+
+
+def target_grid(scene: Scene, envelope: np.ndarray | None = None) -> Grid:
+    """The target-level C-space grid of ``scene`` (hand frame): translations over ``envelope`` (a
+    hand-frame box ``[[xmin, ymin], [xmax, ymax]]``; default the scene's parts, :func:`hand_bounds`)
+    grown by the object's circumradius and a margin of 1.5 coarse cells; θ over one symmetry period,
+    θ = 0 a cell centre (no θ axis for a shape with continuous symmetry)."""
+    envelope = hand_bounds(scene) if envelope is None else np.asarray(envelope, np.float64)
+    rho = scene.shape.circumradius()
+    k = scene.shape.symmetry()
+    res = scene.grid.resolution
+    f = 2 ** scene.grid.coarse_levels
     lower, upper = [], []
     for a in range(2):
         n0 = res[a] // f
@@ -241,9 +299,6 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
         lower.append(float(envelope[0, a] - rho - m))
         upper.append(float(envelope[1, a] + rho + m))
     shape = [res[0], res[1]]
-    xy = np.asarray(_sdf.apply_pose(hp, jnp.asarray([s.pose[:2] for s in scenes], jnp.float32)), np.float64)
-    q = [xy[:, 0], xy[:, 1]]
-    period = None
     if k != 0:
         period = 2 * math.pi / k
         n_theta = max(f, -(-int(math.ceil(res[2] / k)) // f) * f)
@@ -251,15 +306,7 @@ def prepare_many(scenes: list[Scene], envelope: np.ndarray | None = None) -> _Pr
         lower.append(t0)
         upper.append(t0 + period)
         shape.append(n_theta)
-        q.append(np.array([s0.hand_pose[2] + s.pose[2] for s in scenes], np.float64))
-    target = Grid(tuple(lower), tuple(upper), tuple(shape), (False, False) + ((True,) if period else ()))
-    q = target.wrap(np.stack(q, -1))
-    h = s0.grid.sample_spacing or target.motion_bound(rho)
-    rigids, softs = _present(rigids), _present(softs)
-    sampled = tuple((_cl.mirror_pairs(r), _cl.mirror_pairs(s)) for r, s in zip(rigids, softs))
-    rigids, softs, sampled = jax.device_put((rigids, softs, sampled))
-    geom = _cl.Geometry(s0.shape, rigids, softs, sampled, hp, _samples(s0.shape, h), h, rho, bb_r, bb_all)
-    return _Prepared(geom, target, q, period)
+    return Grid(tuple(lower), tuple(upper), tuple(shape), (False, False) + ((True,) if k != 0 else ()))
 
 
 def _present(parts: tuple[Parts, ...]) -> tuple[Parts, ...]:
@@ -270,8 +317,50 @@ def _present(parts: tuple[Parts, ...]) -> tuple[Parts, ...]:
     return tuple(Parts(p.boxes[kb], p.box_active[kb], p.discs[kd], p.disc_active[kd]) for p in parts)
 
 
+BYTES_PER_CELL = 160   # host memory the engine holds per dense cell of its finest grid, per scene (see below)
+
+
+def finest_cells(spec: GridSpec, target: Grid) -> int:
+    """Cells of the finest dense grid a check of ``target`` can build: the target level, refined
+    (8× per level in (x, y, θ), 4× in (x, y)) while ``spec.max_refinements`` allows and the next level
+    stays within ``spec.max_cells``."""
+    cells, step = target.size, 2 ** target.ndim
+    for _ in range(spec.max_refinements):
+        if cells * step > spec.max_cells:
+            break
+        cells *= step
+    return cells
+
+
+def memory_estimate(spec: GridSpec, target: Grid, scenes: int = 1) -> int:
+    """Bytes of host memory a check of ``scenes`` scenes on ``target`` holds at its finest level:
+    ``finest_cells × BYTES_PER_CELL × scenes``. Per dense cell: the six float32 fields (24 B) and
+    their upsampled copy while a level is refined (24 B); where every cell is refined, the children's
+    float64 centres (24 B), their int64 flat indices, hand and row numbers (24 B) and the kernel's
+    float32 output (24 B); the nominal fill and its working arrays (float32, 16 B); the masks
+    ``K⁺``, ``K⁻``, their upsampled copies, the seed, region and outer ring (bool, ~8 B): 144 B,
+    rounded up to 160 for the smaller arrays (the coarser levels hold 1/8 as much each)."""
+    return finest_cells(spec, target) * BYTES_PER_CELL * scenes
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation on this host (``MemAvailable`` of
+    ``/proc/meminfo``, else the physical memory), or None where neither can be read."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def prepare(scene: Scene) -> _Prepared:
-    """World-frame geometry and the target grid of one scene (host side)."""
+    """Hand-frame geometry and the target grid of one scene (host side)."""
     p = prepare_many([scene])
     return dataclasses.replace(p, q=p.q[0])
 
@@ -538,7 +627,8 @@ def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndar
         w_nom = _fill(fb[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats[b])
         k_nom = w_nom >= 0
         enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
-        cs = CSpace(grid, fb, w_nom, k_over_b, k_under_b, q[b]) if keep_fields else None
+        cs = CSpace(grid, fb, w_nom, k_over_b, k_under_b, q[b], tuple(float(v) for v in scenes[b].hand_pose)) \
+            if keep_fields else None
         verdict = verdict_of(interference[b], caged_b, soft_b)
         tol = (None, None, None)
         if verdict == "grasp":

@@ -46,7 +46,8 @@ def _placed_outline(shape, x, y, theta):
 def draw_scene(scene, ax=None, title: str | None = None, path=None, ghosts: int = 4):
     """The hand (soft parts under rigid parts) with the object at ``q_obj``, in metres. ``path``: world
     object configurations ``[L, 3]`` (or ``[L, 2]``, θ = the object's), e.g. from
-    :meth:`cagejax.caging.CSpace.escape_path`: drawn as the object's track with ``ghosts`` outlines."""
+    ``CSpace.escape_path(world=True)`` (:meth:`cagejax.caging.CSpace.escape_path`): drawn as the object's
+    track with ``ghosts`` outlines."""
     from matplotlib.patches import Polygon
 
     ax = _axes(ax)
@@ -112,8 +113,8 @@ def cspace_slice(result, theta_index: int | None = None, ax=None, title: str | N
             ax.plot(path[:, 0], path[:, 1], "-", color=ESCAPE, lw=1.5)
             handles.append(Line2D([], [], color=ESCAPE, label=f"escape path (all θ), clearance {value * 1e3:+.2f} mm"))
     ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
-    ax.set_xlabel("object x (m)")
-    ax.set_ylabel("object y (m)")
+    ax.set_xlabel("object x in the hand frame (m)")
+    ax.set_ylabel("object y in the hand frame (m)")
     t = title or (f"C-space, θ = {np.degrees(theta):.1f}°" if theta is not None else "C-space (θ dropped: symmetric)")
     ax.set_title(t)
     return ax
@@ -166,8 +167,8 @@ def cspace_voxels(result, ax=None, title: str | None = None, max_cells: int = 28
             ax.plot(path[:, 0], path[:, 1], np.degrees(path[:, 2]), "-", color=ESCAPE, lw=1.5,
                     label=f"escape path, clearance {value * 1e3:+.2f} mm")
             ax.legend(loc="upper left", fontsize=7)
-    ax.set_xlabel("object x (m)")
-    ax.set_ylabel("object y (m)")
+    ax.set_xlabel("object x in the hand frame (m)")
+    ax.set_ylabel("object y in the hand frame (m)")
     ax.set_zlabel("object θ (°)")
     ax.set_title(title or "C-space: cage component of q_obj")
     return ax
@@ -182,7 +183,7 @@ def check_figure(scene, result, title: str | None = None):
     three = cs is not None and cs.grid.ndim == 3
     n = 1 if cs is None else 3 if three else 2      # no fields: q_obj interferes, nothing to fill
     fig = plt.figure(figsize=(5 * n, 4.6))
-    draw_scene(scene, ax=fig.add_subplot(1, n, 1), path=cs.escape_path()[0] if cs is not None else None,
+    draw_scene(scene, ax=fig.add_subplot(1, n, 1), path=cs.escape_path(world=True)[0] if cs is not None else None,
                title=title or f"{scene.name}: {result.verdict}")
     if cs is not None:
         cspace_slice(result, ax=fig.add_subplot(1, n, 2))

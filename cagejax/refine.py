@@ -7,7 +7,7 @@ it keeps.
 
 **Witnesses.** The certified fields are not differentiable (their kernel takes raw square roots), and
 the escape clearance is a min-max over paths. The objective therefore freezes, from one certified check,
-three object configurations (world frame, ``[x, y, θ]`` in m, m, rad) — the *witnesses*:
+three object configurations (hand frame, ``[x, y, θ]`` in m, m, rad) — the *witnesses*:
 
 - ``q_b``: the bottleneck of the escape witness: a cell of an optimal escape path (as
   :meth:`CSpace.escape_path`) with the smallest nominal clearance to the rigid parts, the cell that
@@ -21,8 +21,9 @@ and re-evaluates the clearance at them as a function of the hand parameters with
 
     c_H(q) = min( min_{p ∈ S} sdf_H(T_q p),  min_k max_{r ∈ R_k} sdf_O(T_q⁻¹ r) )      (m)
 
-over the object's boundary samples ``S`` and each hand part's reference points ``R_k`` (hand frame, the
-hand placed at ``scene.hand_pose``), for ``H`` = the rigid parts (``c_rigid``) or rigid ∪ soft parts
+over the object's boundary samples ``S`` and each hand part's reference points ``R_k`` (all in the
+hand frame, as the certified engine computes: ``scene.hand_pose`` plays no part), for ``H`` = the
+rigid parts (``c_rigid``) or rigid ∪ soft parts
 (``c_soft``) — the nominal clearance of :mod:`cagejax.cspace.clearance`, without the cell bounds.
 
 **Objective** (m; larger is more robust), :func:`objective`. Two margins,
@@ -97,7 +98,8 @@ class RefineSpec:
       ``smoothing``: the length ``τ`` (m) of the soft minimum and of the penalty's hinges;
     - ``backtracks``: halvings of a rejected round's step before giving up;
     - ``sample_spacing``: object boundary sample spacing of the objective (m; None: circumradius/100);
-    - ``candidates``: how many of a sweep's best grasp cells ``cagejax run`` refines from.
+    - ``candidates``: how many of a sweep's most robust grasps ``cagejax run`` refines from
+      (:func:`refine_candidates`: each refined on its own, the most robust certified end point wins).
     """
     steps: int = 30
     rounds: int = 3
@@ -241,7 +243,7 @@ def _check_names(names, hand_cls, key, per_name=False):
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Witnesses:
-    """The fixed configurations of the objective, world frame, rows ``[x, y, θ]`` (m, m, rad):
+    """The fixed configurations of the objective, hand frame, rows ``[x, y, θ]`` (m, m, rad):
     ``escape`` = ``q_b``, ``obj`` = ``q_obj``, ``depth`` = ``q_d`` (see the module docstring), and the
     object's boundary ``samples[M, 2]`` (object frame, m). ``has_escape`` / ``has_depth`` (bool
     scalars) switch off a term whose witness the check did not give (no escape path; no nominal
@@ -313,13 +315,6 @@ def witnesses(scene: Scene, result: CageResult, sample_spacing: float | None = N
     return Witnesses(f32(q_b), f32(q_obj), f32(q_d), f32(samples), jnp.bool_(has_b), jnp.bool_(has_d))
 
 
-def _hand_frame(hand_pose, q):
-    """Object pose ``[x, y, θ]`` in the hand frame from world ``q`` (as in ``raw_clearance``)."""
-    cp, sp = jnp.cos(hand_pose[2]), jnp.sin(hand_pose[2])
-    dx, dy = q[0] - hand_pose[0], q[1] - hand_pose[1]
-    return jnp.stack([cp * dx + sp * dy, -sp * dx + cp * dy, q[2] - hand_pose[2]])
-
-
 def _part_terms(shape, parts, samples, pose):
     """``(min_p sdf_parts(T p), min_k max_r sdf_O(T⁻¹ r))`` for the object at hand-frame ``pose``
     (m): the two halves of the clearance, gradient-safe in the parts."""
@@ -332,15 +327,15 @@ def _part_terms(shape, parts, samples, pose):
 
 
 def clearance(scene: Scene, hand, q, samples, soft: bool = False) -> jnp.ndarray:
-    """Gradient-safe nominal clearance ``c(q)`` (m) of the object at world configuration ``q =
-    [x, y, θ]`` to ``hand``'s rigid parts (``soft=False``) or rigid ∪ soft parts (``soft=True``), with
-    the hand at ``scene.hand_pose``; ``samples[M, 2]``: object boundary samples (object frame).
-    Pure and traceable in ``hand``'s parameters (see the module docstring for the formula)."""
-    return _clearance(scene.shape, hand, scene.hand_pose, q, samples, soft)
+    """Gradient-safe nominal clearance ``c(q)`` (m) of the object at hand-frame configuration ``q =
+    [x, y, θ]`` to ``hand``'s rigid parts (``soft=False``) or rigid ∪ soft parts (``soft=True``);
+    ``samples[M, 2]``: object boundary samples (object frame). Pure and traceable in ``hand``'s
+    parameters (see the module docstring for the formula)."""
+    return _clearance(scene.shape, hand, q, samples, soft)
 
 
-def _clearance(shape, hand, hand_pose, q, samples, soft: bool = False) -> jnp.ndarray:
-    pose = _hand_frame(jnp.asarray(hand_pose, jnp.float32), q)
+def _clearance(shape, hand, q, samples, soft: bool = False) -> jnp.ndarray:
+    pose = jnp.asarray(q, jnp.float32)
     obj, out = _part_terms(shape, hand.rigid_parts(), samples, pose)
     if soft:
         obj_s, out_s = _part_terms(shape, hand.soft_parts(), samples, pose)
@@ -370,13 +365,13 @@ def terms(scene: Scene, witnesses: Witnesses, params: Mapping) -> dict:
     """The objective's parts (m, traced): ``penetration`` = ``−c_rigid(q_b)``, ``pose_slack`` =
     ``c_rigid(q_obj)``, ``squeeze`` = ``−c_soft(q_d)``, ``depth_penalty`` (the hinges) — with the hand
     parameters ``params`` (name -> value) replacing the scene's."""
-    return _terms(scene.shape, _with_params(scene.hand, params), scene.hand_pose, witnesses)
+    return _terms(scene.shape, _with_params(scene.hand, params), witnesses)
 
 
-def _terms(shape, hand, hand_pose, w: Witnesses) -> dict:
-    pen = jnp.where(w.has_escape, -_clearance(shape, hand, hand_pose, w.escape, w.samples), 0.0)
-    slack = _clearance(shape, hand, hand_pose, w.obj, w.samples)
-    squeeze = -_clearance(shape, hand, hand_pose, w.depth, w.samples, soft=True)
+def _terms(shape, hand, w: Witnesses) -> dict:
+    pen = jnp.where(w.has_escape, -_clearance(shape, hand, w.escape, w.samples), 0.0)
+    slack = _clearance(shape, hand, w.obj, w.samples)
+    squeeze = -_clearance(shape, hand, w.depth, w.samples, soft=True)
     return {"penetration": pen, "pose_slack": slack, "squeeze": squeeze}
 
 
@@ -386,12 +381,11 @@ def objective(scene: Scene, witnesses: Witnesses, params: Mapping, spec: RefineS
     configurations fixed. Pure, jittable and differentiable in ``params`` (finite gradients
     everywhere). ``spec`` supplies the weights, ``combine``, ``min_squeeze`` and ``smoothing``
     (default :class:`RefineSpec`)."""
-    return _objective(scene.shape, _with_params(scene.hand, params), tuple(scene.hand_pose), witnesses,
-                      spec or RefineSpec())
+    return _objective(scene.shape, _with_params(scene.hand, params), witnesses, spec or RefineSpec())
 
 
-def _objective(shape, hand, hand_pose, witnesses: Witnesses, spec: RefineSpec) -> jnp.ndarray:
-    t = _terms(shape, hand, hand_pose, witnesses)
+def _objective(shape, hand, witnesses: Witnesses, spec: RefineSpec) -> jnp.ndarray:
+    t = _terms(shape, hand, witnesses)
     tau = spec.smoothing
     w_e, w_p, w_d = spec.weights
     if spec.combine == "sum":
@@ -426,7 +420,9 @@ class RefineResult:
     after every optax step (m, with that round's witnesses), ``round_starts``: the trace index where
     each round begins; ``iterates``: the point after every step (projected); ``start_result`` /
     ``result``: their certified checks (fields dropped unless asked for); ``accepted``; ``reason``
-    (text); ``checks``: certified checks run; ``seconds``: wall time; ``bounds``: name -> (lo, hi)."""
+    (text); ``checks``: certified checks run; ``seconds``: wall time; ``bounds``: name -> (lo, hi).
+    From :func:`refine_candidates`: ``candidate``, the index of the start this result refined, and
+    ``tried``, one summary per start refined (start, point, objectives, accepted, checks)."""
     start: dict
     point: dict
     start_objective: float | None
@@ -441,14 +437,24 @@ class RefineResult:
     checks: int
     seconds: float
     bounds: dict
+    candidate: int = 0
+    tried: tuple = ()
+
+    def summary(self) -> dict:
+        """The outcome in a few numbers: start, point (m or rad), objectives (m), accepted, checks."""
+        return {"start": self.start, "point": self.point, "start_objective": self.start_objective,
+                "objective": self.objective, "accepted": self.accepted, "checks": self.checks}
 
     def to_json(self) -> dict:
         """A JSON-ready summary (lengths in m)."""
-        return {"start": self.start, "point": self.point, "start_objective": self.start_objective,
-                "objective": self.objective, "accepted": self.accepted, "reason": self.reason,
-                "checks": self.checks, "seconds": self.seconds, "steps": len(self.trace),
-                "start_verdict": self.start_result.verdict, "verdict": self.result.verdict,
-                "bounds": {k: list(v) for k, v in self.bounds.items()}}
+        d = {"start": self.start, "point": self.point, "start_objective": self.start_objective,
+             "objective": self.objective, "accepted": self.accepted, "reason": self.reason,
+             "checks": self.checks, "seconds": self.seconds, "steps": len(self.trace),
+             "start_verdict": self.start_result.verdict, "verdict": self.result.verdict,
+             "bounds": {k: list(v) for k, v in self.bounds.items()}}
+        if self.tried:
+            d.update(candidate=self.candidate, candidates=list(self.tried))
+        return d
 
 
 def _sweep_axes(scene: Scene) -> dict:
@@ -508,12 +514,12 @@ def _valid(scene: Scene, point: Mapping) -> bool:
         return False
 
 
-def _neg_objective(x, shape, hand, w, names, hand_pose, spec):
-    return -_objective(shape, _with_params(hand, dict(zip(names, x))), hand_pose, w, spec)
+def _neg_objective(x, shape, hand, w, names, spec):
+    return -_objective(shape, _with_params(hand, dict(zip(names, x))), w, spec)
 
 
 # compiled once per scene structure, moved names and spec (the hand and shape are traced leaves)
-_STATIC = ("names", "hand_pose", "spec")
+_STATIC = ("names", "spec")
 _neg_value = jax.jit(_neg_objective, static_argnames=_STATIC)
 _neg_value_and_grad = jax.jit(jax.value_and_grad(_neg_objective), static_argnames=_STATIC)
 
@@ -562,7 +568,7 @@ def refine(scene: Scene, start: dict | None = None, spec: RefineSpec | None = No
     checks = 0
     trace, round_starts, iterates = [], [], []
 
-    statics = dict(names=names, hand_pose=tuple(float(v) for v in base.hand_pose), spec=spec)
+    statics = dict(names=names, spec=spec)
     value_and_grad = lambda x, w: _neg_value_and_grad(x, base.shape, base.hand, w, **statics)  # noqa: E731
     value = lambda x, w: _neg_value(x, base.shape, base.hand, w, **statics)  # noqa: E731
 
@@ -635,6 +641,29 @@ def refine(scene: Scene, start: dict | None = None, spec: RefineSpec | None = No
     note = f"; then {last_reason}" if last_reason else ""
     return done(best, best_j, best_r, True,
                 f"certain grasp, objective {j0:.6g} m -> {best_j:.6g} m in {improved} kept round(s){note}")
+
+
+def _rank_key(r: RefineResult) -> float:
+    """How a refined start ranks: its certified objective at the returned point (m; -inf when the
+    start was not a certain grasp)."""
+    return -math.inf if r.objective is None else r.objective
+
+
+def refine_candidates(scene: Scene, starts: list[dict], spec: RefineSpec | None = None,
+                      bounds: dict | None = None, keep_fields: bool = False) -> RefineResult:
+    """:func:`refine` from each of the first ``spec.candidates`` of ``starts`` (name -> value, most
+    robust first, e.g. a sweep's candidates), and the result whose certified objective at its returned
+    point is the largest (the earlier start on a tie): every point compared is a certain grasp
+    certified by the engine, so the winner is too. The result carries ``candidate`` (its start's index
+    in ``starts``), ``tried`` (each start's :meth:`RefineResult.summary`) and the checks and seconds of
+    all the refinements together. Raises ValueError without starts."""
+    spec = spec or RefineSpec()
+    if not starts:
+        raise ValueError("refine_candidates needs at least one start")
+    results = [refine(scene, start, spec, bounds, keep_fields) for start in starts[:spec.candidates]]
+    best = max(range(len(results)), key=lambda i: (_rank_key(results[i]), -i))
+    return dataclasses.replace(results[best], candidate=best, tried=tuple(r.summary() for r in results),
+                               checks=sum(r.checks for r in results), seconds=sum(r.seconds for r in results))
 
 
 def _fmt(point: Mapping) -> str:

@@ -17,20 +17,22 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from matplotlib.path import Path
 
 from cagejax import GridSpec, Scene
-from cagejax.caging import prepare
+from cagejax.caging import prepare, to_world
 from cagejax.cspace import clearance
 from cagejax.geometry import sdf
 from cagejax.hands import HANDS
 from cagejax.shapes import SHAPES
 
 N_CONFIGS = 256          # one jitted chunk of the clearance kernel
-F32 = 2e-6               # slack for float32 arithmetic at these scales (m)
+F32 = 1e-7               # slack for float32 SDF primitives against NumPy (m); certificates use the engine's
+                         # own rounding allowance (geom.rounding), nothing looser
 
 
 # --- independent geometry (DESIGN §2) -------------------------------------------------------------
@@ -178,9 +180,11 @@ def place(points, q):
 
 
 def brute_force(ref: RefShape, parts, hand_pose, q):
-    """(min hand SDF over all object points, min over boundary points) for the object at ``q``."""
+    """(min hand SDF over all object points, min over boundary points) for the object at hand-frame
+    ``q`` (the engine's frame), the hand placed at ``hand_pose``: the object is placed in the world by
+    the same rigid motion (float64), so the world SDF is that of the hand frame."""
     nb = len(ref.boundary)
-    d = hand_sdf(parts, place(ref.points, q), hand_pose)
+    d = hand_sdf(parts, place(ref.points, to_world(hand_pose, q)), hand_pose)
     return float(d.min()), float(d[:nb].min())
 
 
@@ -219,7 +223,7 @@ def make_case(shape_name, hand_name):
         scale, hand_pose = 3.0, ROBOT_POSE
         rigid, allp = robots_parts(**ROBOTS)
         hand = HANDS["disc_robots"].from_params(ROBOTS)
-        box = np.array([[-0.35, -0.35], [0.35, 0.35]]) + np.asarray(hand_pose[:2])
+        box = np.array([[-0.35, -0.35], [0.35, 0.35]])      # hand frame
         spacing = 0.003
     ref = RefShape(shape_name, shape_params(shape_name, scale))
     scene = Scene(shape=ref.shape(), pose=(0.0, 0.0, 0.0), hand=hand, hand_pose=hand_pose,
@@ -249,7 +253,8 @@ def test_point_bounds_against_brute_force(shape_name, hand_name):
     b = clearance.bounds(geom, raw, q, np.zeros(3), 0.0)
     assert b.shape == (6, N_CONFIGS)
     h = geom.spacing
-    tol_sep = ref.boundary_spacing + F32
+    eps = geom.rounding                      # the engine's float32 allowance: the only slack a bound gets
+    tol_sep = ref.boundary_spacing + eps
     counts = dict(overlap=0, apart=0)
     for row, parts in ((0, rigid), (3, allp)):
         lower, nominal, upper = b[row], b[row + 1], b[row + 2]
@@ -266,9 +271,9 @@ def test_point_bounds_against_brute_force(shape_name, hand_name):
                 assert upper[i] >= 0, (row, q[i], d_bnd, upper[i])
                 # nominal ≈ the distance: min over samples of an exact hand SDF overestimates by < h/2;
                 # the ellipse's SDF is only a bound (its `out` term may be smaller)
-                assert nominal[i] <= d_bnd + h / 2 + F32, (row, q[i], d_bnd, nominal[i])
+                assert nominal[i] <= d_bnd + h / 2 + eps, (row, q[i], d_bnd, nominal[i])
                 if shape_name != "ellipse":
-                    assert nominal[i] >= d_bnd - ref.boundary_spacing - F32, (row, q[i], d_bnd, nominal[i])
+                    assert nominal[i] >= d_bnd - ref.boundary_spacing - eps, (row, q[i], d_bnd, nominal[i])
     # the random placements exercise both sides
     assert counts["overlap"] >= 20 and counts["apart"] >= 20, counts
 
@@ -290,6 +295,7 @@ def test_cell_certificates_against_brute_force(shape_name, hand_name):
     delta = grid.motion_bound(geom.radius)
     b = clearance.bounds(geom, raw, centres, hw, delta)
     hw3 = hw if grid.ndim == 3 else np.concatenate([hw, [math.pi]])   # a disc: any orientation
+    eps = geom.rounding                      # the engine's float32 allowance: the only slack a certificate gets
     checked = dict(free=0, blocked=0)
     for row, parts in ((0, rigid), (3, allp)):
         lower, upper = b[row], b[row + 2]
@@ -301,11 +307,11 @@ def test_cell_certificates_against_brute_force(shape_name, hand_name):
                 for qq in np.concatenate([inside, corners]):
                     d_all, d_bnd = brute_force(ref, parts, scene.hand_pose, qq)
                     if kind == "free":
-                        assert d_all > -F32, (row, cfg[i], qq, d_all, lower[i])
+                        assert d_all > -eps, (row, cfg[i], qq, d_all, lower[i])
                     else:
                         # an object boundary point lies at least -upper deep inside a part, or a
                         # part's reference point as deep inside the object
-                        assert d_all <= ref.boundary_spacing / 2 + F32, (row, cfg[i], qq, d_all, upper[i])
+                        assert d_all <= ref.boundary_spacing / 2 + eps, (row, cfg[i], qq, d_all, upper[i])
                         if upper[i] < -(ref.boundary_spacing + 2 * ref.interior_spacing):
                             assert d_all < 0, (row, cfg[i], qq, d_all, upper[i])
                 checked[kind] += 1
@@ -473,3 +479,35 @@ def test_mirror_pairs_give_the_clearance_of_every_part():
     lopsided = HANDS["parallel_gripper"].from_params({"width": 0.044}).rigid_parts()
     lopsided = dataclasses.replace(lopsided, boxes=lopsided.boxes.at[3, 0].add(1e-4))   # right tip moved
     assert clearance.mirror_pairs(lopsided)[1].count == 1                                # fingers only
+
+
+# --- float32 rounding against the engine's allowance ---------------------------------------------
+
+def _as_float64(tree):
+    return jax.tree.map(lambda a: np.asarray(a, np.float64) if np.issubdtype(np.asarray(a).dtype, np.floating)
+                        else np.asarray(a), tree)
+
+
+@pytest.mark.parametrize("shape_name, hand_name", [("cross", "parallel_gripper"), ("polygon", "parallel_gripper"),
+                                                   ("ellipse", "disc_robots"), ("U", "disc_robots")])
+def test_float32_kernel_within_the_rounding_allowance(shape_name, hand_name):
+    """The raw terms of the float32 kernel at cell centres all over the grid, against the same
+    kernel traced in float64 on the same (float32-valued) parts, samples and shape and the exact
+    (float64) centres: every difference is within the engine's rounding allowance, which is what each
+    certified bound adds for it (``clearance.rounding_allowance``). Cell centres rounded to float32
+    in a world frame only 100 m away err by ~4e-6 m, 20x the allowance: this test fails on that."""
+    _, scene, _, _, _ = make_case(shape_name, hand_name)
+    prep = prepare(scene)
+    geom, grid = prep.geom, prep.target
+    rng = np.random.default_rng(11)
+    idx = rng.integers(0, np.asarray(grid.shape), size=(4 * N_CONFIGS, grid.ndim))
+    centres = grid.centres(idx)
+    got = clearance.evaluate(geom, centres)
+    args = (geom.shape, geom.rigid[0], geom.soft[0], geom.sampled[0], geom.samples)
+    with jax.enable_x64(True):
+        ref = np.asarray(clearance.raw_clearance(*_as_float64(args), np.asarray(centres, np.float64)))
+    assert ref.dtype == np.float64
+    finite = np.isfinite(ref) & (np.abs(ref) < 1e3)          # inactive parts' stand-ins excluded
+    err = np.abs(got.astype(np.float64) - ref)[finite]
+    assert finite.sum() > N_CONFIGS
+    assert err.max() <= geom.rounding, (err.max(), geom.rounding)

@@ -148,17 +148,80 @@ def test_rigid_motion_bar_in_gripper(kind, p, expected):
 
 
 def test_rigid_motion_moves_the_grid_with_the_hand():
-    """The object pose is read in the hand frame: a moved hand moves the object with it."""
+    """The object pose is read in the hand frame: a moved hand moves the object with it. The check
+    works in the hand frame (same grid, same q_obj); world outputs are the hand pose applied to them."""
     s0, r0 = run("bar", "T", 0.012)
     s1, r1 = run("bar", "T", 0.012, hand_pose=HAND_POSES[1])
     assert r0.verdict == r1.verdict == "grasp"
-    # the world pose used for the check is the hand pose applied to the hand-frame pose
-    q1 = prepare(s1).q
+    p0, p1 = prepare(s0), prepare(s1)
+    assert p0.target == p1.target and np.array_equal(p0.q, p1.q)
+    assert p1.q == pytest.approx(BAR_POSE, abs=0)
+    r = check(s1, keep_fields=True)
     x, y, phi = HAND_POSES[1]
     px, py, th = BAR_POSE
-    want = (x + math.cos(phi) * px - math.sin(phi) * py, y + math.sin(phi) * px + math.cos(phi) * py)
-    assert q1[:2] == pytest.approx(want, abs=1e-6)
-    assert math.cos(q1[2] - (phi + th)) == pytest.approx(1.0, abs=1e-9)
+    want = (x + math.cos(phi) * px - math.sin(phi) * py, y + math.sin(phi) * px + math.cos(phi) * py, phi + th)
+    assert r.cspace.to_world(r.cspace.q_obj) == pytest.approx(want, abs=1e-15)
+
+
+# hand placements from the origin to 100 km away (and rotated): the check works in the hand frame, so
+# verdicts and measures are the same bit for bit; world outputs carry only float64 rounding
+FAR_POSES = [(0.0, 0.0, 0.0), (100.0, 0.0, 0.0), (1000.0, 0.0, 0.0), (1e5, 0.0, 0.0), (1e5, -1e5, 2.0),
+             (-3e4, 7e4, -1.0)]
+
+
+def _disc_at(x, hand_pose):
+    """A disc of radius 0.02 at (x, 0.027) in a 45 mm parallel gripper (defaults otherwise): the
+    right finger's inner face is at x = 0.0225, so x = 0.003 is 0.5 mm into the rigid finger and
+    x = 0.002499 is 1 µm clear of it."""
+    return disc_gripper_scene(0.045, hand_pose=hand_pose).replace(pose=(x, 0.027, 0.0))
+
+
+def test_half_a_millimetre_into_a_finger_is_interference_at_every_hand_pose():
+    for hp in FAR_POSES:
+        r = check(_disc_at(0.003, hp), keep_fields=False)
+        assert r.verdict == "interference" and r.interference is True, (hp, r.verdict)
+
+
+def test_a_micrometre_clear_is_never_a_certain_interference():
+    results = [check(_disc_at(0.002499, hp), keep_fields=False) for hp in FAR_POSES]
+    for hp, r in zip(FAR_POSES, results):
+        assert r.interference is not True and r.verdict != "interference", (hp, r.verdict)
+        assert (r.verdict, r.caged, r.soft_deformation, r.interference) == \
+            (results[0].verdict, results[0].caged, results[0].soft_deformation, results[0].interference)
+        assert r.escape_clearance == results[0].escape_clearance
+
+
+@pytest.mark.parametrize("builder, args", [("disc_gripper", (0.045,)), ("disc_gripper", (0.053,)),
+                                           ("robots", (0.16,)), ("bar", ("T", 0.012))])
+def test_far_hand_poses_give_identical_answers(builder, args):
+    """Verdicts and measures from the origin to 1e5 m, rotated too: identical, since the kernels
+    see hand-frame coordinates only (a float32 world frame gave a certain grasp 0.5 mm inside a
+    finger at 1e5 m)."""
+    base = BUILDERS[builder](*args)
+    results = [check(base.replace(hand_pose=hp), keep_fields=True) for hp in FAR_POSES[::2] + FAR_POSES[4:5]]
+    r0 = results[0]
+    assert r0.verdict != "unknown"
+    for r in results[1:]:
+        for name in ("verdict", "grasp", "caged", "soft_deformation", "interference", "escape_clearance",
+                     "capture_measure", "deformation_depth", "pose_tolerance_translation",
+                     "pose_tolerance_rotation", "resolution"):
+            assert getattr(r, name) == getattr(r0, name), name
+        assert np.array_equal(r.cspace.fields, r0.cspace.fields)
+
+
+def test_world_outputs_are_the_hand_pose_applied_in_float64():
+    hp = (1e5, -1e5, 2.0)
+    r = check(disc_gripper_scene(0.062, hand_pose=hp), keep_fields=True)
+    assert r.verdict == "not_caged"
+    path, value = r.cspace.escape_path()
+    world, value_w = r.cspace.escape_path(world=True)
+    assert value_w == value
+    c, s = math.cos(hp[2]), math.sin(hp[2])
+    want = np.stack([hp[0] + c * path[:, 0] - s * path[:, 1], hp[1] + s * path[:, 0] + c * path[:, 1]], 1)
+    assert world.dtype == np.float64
+    # float64 at 1e5 m: a few 1e-11 m, far below the engine's rounding allowance
+    np.testing.assert_allclose(world, want, rtol=0, atol=1e-10)
+    assert np.max(np.abs(world - want)) <= prepare(disc_gripper_scene(0.062)).geom.rounding / 100
 
 
 # --- (b) orientation and symmetry -------------------------------------------------------------

@@ -171,21 +171,19 @@ def test_touching_clearance_is_zero_and_slopes_are_exact(dyadic):
     assert float(d["pose_slack"]["width"]) == pytest.approx(0.5, abs=1e-4)
 
 
-def test_objective_is_invariant_under_moving_the_whole_scene():
-    scene = _dyadic_scene()
-    pose = (0.3, -0.2, 0.7)
-    moved = scene.replace(hand_pose=pose)
-    c, s_ = math.cos(pose[2]), math.sin(pose[2])
-
-    def world(q):
-        return (pose[0] + c * q[0] - s_ * q[1], pose[1] + s_ * q[0] + c * q[1], q[2] + pose[2])
-
-    qb, qo, qd = KINKS["corner on tip corner"], (0.001, 0.03, 0.1), KINKS["touching fingers"]
-    params = _params(scene, ("width", "tip_length"))
-    a = R.terms(scene, _witnesses(scene, qb, qo, qd), params)
-    b = R.terms(moved, _witnesses(moved, world(qb), world(qo), world(qd)), params)
-    for k in a:
-        assert float(a[k]) == pytest.approx(float(b[k]), abs=2e-6), k
+def test_objective_is_invariant_under_moving_the_whole_scene(fig4):
+    """Witnesses and objective live in the hand frame: a check of the scene with the hand placed far
+    away and turned gives the same witnesses, and the objective the same value, bit for bit."""
+    pose = (1e4, -3e3, 0.7)
+    s0 = point_scene(fig4, {"width": 0.045})
+    moved = s0.replace(hand_pose=pose)
+    w0, w1 = R.witnesses(s0, check(s0, keep_fields=True)), R.witnesses(moved, check(moved, keep_fields=True))
+    for a, b in zip(jax.tree.leaves(w0), jax.tree.leaves(w1)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    params = _params(s0, ("width", "tip_length"))
+    a, b = R.terms(s0, w0, params), R.terms(moved, w1, params)
+    assert all(float(a[k]) == float(b[k]) for k in a), (a, b)
+    assert float(R.objective(s0, w0, params)) == float(R.objective(moved, w1, params))
 
 
 def _slopes(f, p, n, h):
@@ -272,8 +270,28 @@ def test_bounds_respected_by_every_iterate(fig4):
     xs = [it["width"] for it in r.iterates]
     assert xs and all(lo <= x <= hi for x in xs)
     assert min(xs) == lo                                       # the optimum lies below: the bound binds
-    assert lo <= r.point["width"] <= hi
-    assert r.accepted or r.point == r.start
+    # the objective grows towards the lower bound (the unconstrained optimum lies below it), so the
+    # certified end point is the bound itself, a certain grasp more robust than the start
+    assert r.accepted, r.reason
+    assert r.point == {"width": lo} and r.result.verdict == "grasp"
+    assert r.objective > r.start_objective + 1e-4
+
+
+def test_refine_candidates_keeps_the_most_robust_certified_end_point(fig4):
+    """``candidates`` starts are refined, each on its own; the result is the one with the largest
+    certified objective (here the second start: the first is not a grasp), and only that many."""
+    spec = dataclasses.replace(R.RefineSpec(), steps=6, rounds=1, candidates=2)
+    starts = [{"width": 0.038}, {"width": 0.046}, {"width": 0.047}]
+    r = R.refine_candidates(fig4, starts, spec)
+    assert r.candidate == 1 and len(r.tried) == 2
+    assert r.start == {"width": 0.046} and r.result.verdict == "grasp" and r.accepted, r.reason
+    first, second = r.tried
+    assert first["start"] == {"width": 0.038} and first["objective"] is None and not first["accepted"]
+    assert second["point"] == r.point and second["objective"] == r.objective
+    assert r.checks == first["checks"] + second["checks"]
+    assert r.to_json()["candidate"] == 1 and len(r.to_json()["candidates"]) == 2
+    one = R.refine_candidates(fig4, starts, dataclasses.replace(spec, candidates=1))
+    assert one.candidate == 0 and len(one.tried) == 1 and not one.accepted
 
 
 def test_start_that_is_not_a_grasp_is_returned(fig4):

@@ -1,6 +1,6 @@
 """Clearance of the object against the hand parts, and the certified cell bounds built from it.
 
-For a configuration ``q`` (object pose in the world/hand frame) and one set of hand parts ``H``:
+For a configuration ``q`` (object pose in the hand frame) and one set of hand parts ``H``:
 
 - ``obj(q)  = min_{p ∈ S} sdf_H(T_q p)`` over the object's boundary samples ``S`` (spacing ``h``);
 - ``out(q)  = min_k max_{r ∈ R_k} sdf_O(T_q⁻¹ r)`` over each part ``k``'s reference points ``R_k``;
@@ -21,6 +21,10 @@ distance, so for every ``q'`` in the cell:
 Testing the hand's reference points against the object's SDF matters: an object can swallow a small
 part whole without any of its own boundary samples entering the part.
 
+**Rounding.** The kernels compute in float32, in the hand frame only (coordinates of the size of the
+hand and the object). Every bound carries the allowance of :func:`rounding_allowance`, which follows
+from the largest coordinate magnitudes of the grid, the parts and the object.
+
 The nominal clearance ``c = min(obj, out)`` (clipped to ``[lower, upper]``) feeds the continuous
 measures. Each evaluation costs ``M`` point-SDF evaluations of the hand (``M`` = samples) plus
 ``4 × parts`` of the object, per part set.
@@ -40,10 +44,43 @@ from jax import lax
 from ..geometry import Parts
 
 CHUNKS = (256, 4096)  # configurations per jitted evaluation: few compiled shapes per scene structure
-EPS = 1e-7            # metres: allowance for float32 rounding at these scales, added to every certificate
+UNIT_ROUNDOFF = 2.0 ** -24   # float32: a rounded operation errs by at most this times its result's magnitude
+ROUNDING_OPS = 16            # rounded operations on the longest chain of a bound (see rounding_allowance)
 N_RAW = 6             # obj, out, in for rigid parts, then for rigid + soft parts
 _FAR = 1e6            # where inactive parts are moved (m)
 _BLOCK = 16           # boundary samples per scan step (sample counts are padded to a multiple of it)
+
+
+def rounding_allowance(lower, upper, part_boxes, radius: float) -> float:
+    """The float32 rounding allowance (m) added to every certified bound, from the magnitudes the
+    kernels actually meet: ``T`` = the largest translation coordinate of the grid box ``[lower,
+    upper]`` (hand frame), ``Θ`` = its largest angle (0 without a θ axis), ``B`` = the largest
+    coordinate of the parts' boxes ``part_boxes[..., 2, 2]``, ``ρ`` = the object's circumradius::
+
+        allowance = u · (T + B + ρ) · (ROUNDING_OPS + Θ),     u = 2⁻²⁴ (float32 unit roundoff)
+
+    Derivation (first order in ``u``; every operand and intermediate coordinate is at most
+    ``T + B + ρ`` in magnitude, since a sample lies within ρ of the object's origin, a cell centre
+    within ``T`` of the hand's, and a reference point within ``B``):
+
+    - the configuration is rounded to float32: the translation by ``u·T``, the angle by ``u·Θ``, which
+      turns every point about the object's origin by ``u·Θ`` rad and so moves it by at most
+      ``u·Θ·(T + B + ρ)`` (samples by ``ρ`` times that, reference points seen from the object by
+      ``T + B`` times that): the ``Θ`` term;
+    - every other step is one rounded operation on values of that magnitude, each erring by ``u``
+      times it: cos and sin (2 each, XLA's float32 cos/sin are within 2 ulp), the rotation and the
+      translation of a point (3), the offset to a part and its half-size (2), the squared distance and
+      its square root (3), for the object's SDF at a reference point its own few operations (4),
+      then the bound's subtractions of ``h/2``, δ and the minimum (2): at most 16 in a row.
+
+    So at the paper's scales (a 4 cm object in a 6 cm gripper) the allowance is about 2e-7 m, for a
+    0.4 m object among 0.1 m robots about 1e-6 m, and it grows with the scene, never with where the
+    hand is placed (the kernels never see the hand's world pose)."""
+    lo, hi = np.asarray(lower, np.float64), np.asarray(upper, np.float64)
+    t = float(np.max(np.abs(np.concatenate([lo[:2], hi[:2]]))))
+    theta = float(np.max(np.abs(np.concatenate([lo[2:], hi[2:]])))) if len(lo) > 2 else 0.0
+    b = float(np.max(np.abs(np.asarray(part_boxes, np.float64)))) if np.size(part_boxes) else 0.0
+    return UNIT_ROUNDOFF * (t + b + float(radius)) * (ROUNDING_OPS + theta)
 
 
 def mirror_pairs(parts: Parts) -> tuple[Parts, Parts]:
@@ -120,7 +157,7 @@ def _hand_min_over_samples(part_sets, samples, c, s, tx, ty):
             new.append((v, dsq))
         return tuple(new), None
 
-    inf = jnp.full((n,), jnp.inf, jnp.float32)
+    inf = jnp.full((n,), jnp.inf, c.dtype)             # float32 in the engine (float64 in a reference run)
     radii = [[dc[k, 2] for _, dc, _ in groups for k in range(dc.shape[0])] for groups in sets]
     init = tuple((inf, (inf,) * len(r)) for r in radii)
     final, _ = lax.scan(body, init, samples.reshape(-1, _BLOCK, 2))
@@ -151,19 +188,17 @@ def _object_terms(shape, parts: Parts, c, s, tx, ty):
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts, soft: Parts, sampled, samples, hand_pose, configs):
-    """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at world configurations
-    ``configs[C, d]`` (``d = 2``: x, y with θ = 0; ``d = 3``: x, y, θ) of the object, with the hand
-    placed at ``hand_pose = [x, y, φ]``; ``rigid`` and ``soft``: one hand's parts (hand frame),
-    ``sampled``: the same as the sample kernel takes them, ``(mirror_pairs(rigid), mirror_pairs(soft))``.
-    Pure and traceable."""
+def raw_clearance(shape, rigid: Parts, soft: Parts, sampled, samples, configs):
+    """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at hand-frame
+    configurations ``configs[C, d]`` (``d = 2``: x, y with θ = 0; ``d = 3``: x, y, θ) of the object;
+    ``rigid`` and ``soft``: one hand's parts (hand frame), ``sampled``: the same as the sample kernel
+    takes them, ``(mirror_pairs(rigid), mirror_pairs(soft))``. Pure and traceable."""
     q = configs.T
-    theta = q[2] if q.shape[0] == 3 else jnp.zeros_like(q[0])
-    cp, sp = jnp.cos(hand_pose[2]), jnp.sin(hand_pose[2])
-    dx, dy = q[0] - hand_pose[0], q[1] - hand_pose[1]
-    tx, ty = cp * dx + sp * dy, -sp * dx + cp * dy          # object position in the hand frame
-    th = theta - hand_pose[2]
-    c, s = jnp.cos(th), jnp.sin(th)
+    tx, ty = q[0], q[1]
+    if q.shape[0] == 3:
+        c, s = jnp.cos(q[2]), jnp.sin(q[2])
+    else:
+        c, s = jnp.ones_like(tx), jnp.zeros_like(tx)
     obj_r, obj_soft = _hand_min_over_samples(sampled, samples, c, s, tx, ty)
     obj_s = jnp.minimum(obj_r, obj_soft)
     out_r, in_r = _object_terms(shape, rigid, c, s, tx, ty)
@@ -173,18 +208,18 @@ def raw_clearance(shape, rigid: Parts, soft: Parts, sampled, samples, hand_pose,
 
 @dataclasses.dataclass(frozen=True)
 class Geometry:
-    """Everything the clearance needs for ``H`` hand configurations sharing one object and one hand
-    placement (parts in the hand frame, one :class:`Parts` per hand, all of the same sizes)."""
+    """Everything the clearance needs for ``H`` hand configurations sharing one object (parts in the
+    hand frame, one :class:`Parts` per hand, all of the same sizes; configurations in the hand frame)."""
     shape: object
     rigid: tuple[Parts, ...]
     soft: tuple[Parts, ...]
     sampled: tuple               # per hand: (mirror_pairs(rigid), mirror_pairs(soft))
-    hand_pose: jnp.ndarray        # [3] hand placement in the world
     samples: jnp.ndarray          # [M, 2] object boundary samples (object frame), padded
     spacing: float                # h (m)
     radius: float                 # ρ: object circumradius about its origin (m)
-    bbox_rigid: np.ndarray        # [H, 2, 2]: [[xmin, ymin], [xmax, ymax]] of each hand's rigid parts
+    bbox_rigid: np.ndarray        # [H, 2, 2]: [[xmin, ymin], [xmax, ymax]] of each hand's rigid parts (hand frame)
     bbox_all: np.ndarray          # … of rigid ∪ soft parts
+    rounding: float               # float32 rounding allowance added to every bound (m): rounding_allowance
 
 
 def sdf_evaluations_per_config(geom: Geometry) -> int:
@@ -245,7 +280,7 @@ def _dispatch(geom: Geometry, hand: int, configs: np.ndarray, cells) -> tuple[in
             part = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), 0)], 0)
         part = jax.device_put(np.asarray(part, np.float32), layout)    # (jnp.asarray would stage a copy)
         raw = raw_clearance(geom.shape, geom.rigid[hand], geom.soft[hand], geom.sampled[hand], geom.samples,
-                            geom.hand_pose, part)
+                            part)
         pending.append(raw if cells is None else _bounds(raw, part, *extra))
     return n, pending
 
@@ -253,21 +288,21 @@ def _dispatch(geom: Geometry, hand: int, configs: np.ndarray, cells) -> tuple[in
 def _bound_args(geom: Geometry, hand: int, half_widths, delta):
     f32 = np.float32        # host values: the jitted call transfers them (jnp constructors dispatch op by op)
     return (np.asarray(half_widths, f32)[:2], f32(delta), f32(0.5 * geom.spacing), f32(geom.radius),
-            np.asarray(geom.bbox_rigid[hand], f32), np.asarray(geom.bbox_all[hand], f32))
+            np.asarray(geom.bbox_rigid[hand], f32), np.asarray(geom.bbox_all[hand], f32), f32(geom.rounding))
 
 
 @jax.jit
-def _bounds(raw, centres, hw, delta, h2, radius, bbox_rigid, bbox_all):
+def _bounds(raw, centres, hw, delta, h2, radius, bbox_rigid, bbox_all, eps):
     """``[6, C]`` lower, nominal, upper clearance (rigid, then rigid ∪ soft) from the raw terms
-    (float32 throughout: ``EPS`` covers its rounding)."""
+    (float32 throughout: ``eps`` = the geometry's :func:`rounding_allowance` covers its rounding)."""
     t = centres[:, :2]
     res = []
     for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid), (raw[3], raw[4], raw[5], bbox_all)):
-        lower = jnp.minimum(obj - h2, out) - delta - EPS
+        lower = jnp.minimum(obj - h2, out) - delta - eps
         gap = jnp.maximum(jnp.maximum(bbox[0] - (t + hw), (t - hw) - bbox[1]), 0.0)
         far = jnp.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2)          # distance of the cell's box to the parts' box
-        lower = jnp.maximum(lower, far - radius - EPS)
-        upper = jnp.minimum(obj, inn) + delta + EPS
+        lower = jnp.maximum(lower, far - radius - eps)
+        upper = jnp.minimum(obj, inn) + delta + eps
         nominal = jnp.clip(jnp.minimum(obj, out), lower, upper)
         res += [lower, nominal, upper]
     return jnp.stack(res)
