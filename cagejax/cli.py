@@ -83,6 +83,28 @@ def _summary(scene, res) -> str:
     return "\n".join(lines)
 
 
+def _writable_dir(path: str, source: str, key: str = "--out", must_exist: bool = False) -> None:
+    """ConfigError (exit 2, one line) unless ``path`` is a directory this process can write into, or
+    (``must_exist=False``) a path where one can be created: its nearest existing ancestor is a writable
+    directory."""
+    from .config import ConfigError
+    if os.path.exists(path):
+        if not os.path.isdir(path):
+            raise ConfigError(source, key, path, "is a file, not a directory: give a directory for the results")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ConfigError(source, key, path, "is a directory this user cannot write into")
+        return
+    if must_exist:
+        raise ConfigError(source, key, path, "no such directory")
+    parent = os.path.dirname(os.path.abspath(path))
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise ConfigError(source, key, path, f"cannot be created: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(source, key, path, f"cannot be created: {parent} is not writable by this user")
+
+
 def _cmd_check(args) -> int:
     from .caging import check
     from .config import load_scene
@@ -127,6 +149,7 @@ def _do_sweep(args):
     scene, spec, data = load_sweep(args.config, args.set)
     data = dict(data, name=scene.name)
     out = args.out or os.path.join("runs", scene.name)
+    _writable_dir(out, args.config)
     first = jax.process_index() == 0
     store = SweepStore.open(out, data, spec, args.chunk, args.overwrite, _versions()) if first else None
     if jax.process_count() > 1:               # process 0 creates (or checks) the directory first
@@ -204,23 +227,25 @@ def _best(scene, spec, summary):
     return point, check(point_scene(scene, point))
 
 
-def _do_refine(args, scene, spec, out, best):
-    """Optax refinement from the most robust sweep point: refine.png and the ``refine`` entry of
-    summary.json; returns the :class:`cagejax.refine.RefineResult`."""
+def _do_refine(args, scene, spec, out, points):
+    """Optax refinement from the ``refine.candidates`` most robust sweep points (``points``, most
+    robust first), the most robust certified end point kept: refine.png and the ``refine`` entry of
+    summary.json; returns the :class:`cagejax.refine.RefineResult` (``candidate`` indexes ``points``)."""
     from . import report
     from .config import refine_spec
     from .plot import refine_trace
-    from .refine import refine
+    from .refine import refine_candidates
     from .store import update_summary
     rspec = refine_spec(scene.config, getattr(args, "config", out), type(scene.hand))
-    start = {n: v for n, v in best[0].items() if n in scene.hand.PARAMS}
-    res = refine(scene, start, rspec)
+    starts = [{n: v for n, v in p.items() if n in scene.hand.PARAMS} for p in points]
+    res = refine_candidates(scene, starts, rspec)
     report.save_figure(refine_trace(res), os.path.join(out, "refine.png"))
     update_summary(out, "refine", res.to_json())
     moved = ", ".join(f"{k} {res.start[k]:.5g} -> {res.point[k]:.5g}" for k in res.point)
     print(f"  refine: {'accepted' if res.accepted else 'kept the start'} ({moved}; objective "
           f"{(res.start_objective or 0) * 1e3:.3f} -> {(res.objective or 0) * 1e3:.3f} mm, {res.checks} checks, "
-          f"{res.seconds:.1f} s)")
+          f"{res.seconds:.1f} s)" + (f"; best of {len(res.tried)} candidates: #{res.candidate + 1}"
+                                     if len(res.tried) > 1 else ""))
     return res
 
 
@@ -236,9 +261,10 @@ def _cmd_run(args) -> int:
     best = _best(scene, spec, summary)
     softness = refined = None
     if best is not None and not args.no_refine and any(n in scene.hand.PARAMS for n in spec.names):
-        refined = _do_refine(args, scene, spec, out, best)
+        points = [{n: c[n] for n in spec.names} for c in summary["candidates"]]
+        refined = _do_refine(args, scene, spec, out, points)
         if refined.accepted:
-            point = {n: refined.point.get(n, best[0][n]) for n in spec.names}
+            point = {n: refined.point.get(n, points[refined.candidate][n]) for n in spec.names}
             best = (point, check(point_scene(scene, point)))
             res = best[1]
             row = {"role": "refined", "rank": 1, **point, "verdict": res.verdict, "region_distance": float("nan")}
@@ -345,6 +371,7 @@ def _cmd_verify(args) -> int:
     from . import candidates
     from .store import load, read_summary
     if os.path.isdir(args.target):
+        _writable_dir(args.target, args.target, "DIR")
         scene, spec, store = load(args.target)
         out = args.target
         read_summary(out)                        # the sweep must be finished
@@ -382,6 +409,7 @@ def _cmd_plot(args) -> int:
     from .caging import check
     from .store import load, read_summary
     from .sweep import point_scene
+    _writable_dir(args.dir, args.dir, "DIR", must_exist=True)
     scene, spec, store = load(args.dir)
     ds = store.dataset()
     files = [report.feasible_region(args.dir, ds, scene.name)]
@@ -467,6 +495,11 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (ConfigError, StoreError) as e:
         print(f"cagejax: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        if e.filename is None:                 # not a file the user named or the results directory
+            raise
+        print(f"cagejax: error: {e.filename}: {e.strerror}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("cagejax: interrupted", file=sys.stderr)

@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from .caging import VERDICTS, GridSpec, Scene, prepare
+from .caging import VERDICTS, GridSpec, Scene, available_memory, finest_cells, memory_estimate, prepare, target_grid
 from .hands import HANDS
 from .shapes import SHAPES
 from .spec import ParamError
@@ -38,6 +38,22 @@ class ConfigError(ValueError):
         shown = "(missing)" if value is None else repr(value)
         super().__init__(f"{source}: {key} = {shown}: {allowed}" if key else f"{source}: {allowed}")
 
+
+# The largest |x| or |y| of ``hand.pose`` (m). The check never uses the hand pose (it works in the hand
+# frame), but its world-frame outputs (escape witness, plots) are the hand pose plus hand-frame values
+# in float64: at |x| = 1e6 m their rounding is 1e6 · 2⁻⁵³ ≈ 1e-10 m per operation, a thousandth of the
+# check's own float32 rounding allowance (~1e-7 m); far beyond it (1e9 m: 1e-7 m) the world outputs
+# would err as much as the certificate allows. No robot works a thousand km from its frame's origin,
+# so a larger value is taken for a unit mistake.
+MAX_HAND_OFFSET = 1e6
+
+# Boundary sample spacing limits, as multiples of the object's circumradius ρ. Above ρ the sampling
+# slack h/2 of the certificate exceeds half the object's own size: no contact closer than that is
+# ever certified free, and a disc is sampled by fewer than 2π points — answers would be unknown or
+# meaningless. Below 2πρ / 1e6 the object has more than a million samples and every configuration
+# costs a million SDF evaluations per part (a 64³ grid would take hours).
+MAX_SPACING_RADII = 1.0
+MIN_SPACING_RADII = 2 * math.pi / 1e6
 
 _TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "refine"}
 _OBJECT = {"shape", "params", "pose"}
@@ -71,6 +87,10 @@ def apply_overrides(data: dict, overrides: list[str], source: str) -> dict:
             raise ConfigError(source, item, None, "an override must look like KEY=VALUE, e.g. hand.params.width=0.05")
         key, text = item.split("=", 1)
         key = key.strip()
+        if not key or any(not p.strip() for p in key.split(".")):
+            what = "the key before '=' is missing" if not key else f"key {key!r} has an empty part"
+            raise ConfigError(source, "--set", item, f"{what}: an override must look like KEY=VALUE with a dotted "
+                                                     "key, e.g. hand.params.width=0.05")
         try:
             value = yaml.safe_load(text)
         except yaml.YAMLError:
@@ -130,8 +150,9 @@ def _grid(source, g: dict) -> GridSpec:
                           "ntheta an integer >= 1")
     spacing = g.get("sample_spacing", d.sample_spacing)
     if spacing is not None and (isinstance(spacing, bool) or not isinstance(spacing, (int, float))
-                                or not spacing > 0):
-        raise ConfigError(source, "grid.sample_spacing", spacing, "must be a positive length in metres, or null (auto)")
+                                or not math.isfinite(spacing) or not spacing > 0):
+        raise ConfigError(source, "grid.sample_spacing", spacing,
+                          "must be a positive, finite length in metres, or null (auto)")
     return GridSpec(
         resolution=tuple(res),
         coarse_levels=levels,
@@ -196,6 +217,19 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
         verify_spec(data, source)
     if "refine" in data:
         refine_spec(data, source, type(hand_obj))
+    grid_spec = _grid(source, grid)
+    rho = shape.circumradius()
+    h = grid_spec.sample_spacing
+    if h is not None and not MIN_SPACING_RADII * rho <= h <= MAX_SPACING_RADII * rho:
+        raise ConfigError(source, "grid.sample_spacing", h,
+                          f"must lie between {MIN_SPACING_RADII * rho:.3g} m (a million boundary samples) and "
+                          f"the object's circumradius {rho:.4g} m (coarser samples cannot resolve its shape), "
+                          "or be null (auto)")
+    hand_pose = _pose(source, "hand.pose", hand.get("pose"), (0.0, 0.0, 0.0))
+    if max(abs(hand_pose[0]), abs(hand_pose[1])) > MAX_HAND_OFFSET:
+        raise ConfigError(source, "hand.pose", list(hand_pose),
+                          f"|x| and |y| must be at most {MAX_HAND_OFFSET:g} m: world-frame outputs computed so far "
+                          "from the origin would lose the precision the check certifies (a unit mistake?)")
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
@@ -205,19 +239,43 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
         shape=shape,
         pose=_pose(source, "object.pose", obj.get("pose"), None),
         hand=hand_obj,
-        grid=_grid(source, grid),
-        hand_pose=_pose(source, "hand.pose", hand.get("pose"), (0.0, 0.0, 0.0)),
+        grid=grid_spec,
+        hand_pose=hand_pose,
         name=str(data.get("name") or name or "scene"),
         expect=expect,
         config=copy.deepcopy(data),
     )
+    _check_memory(source, grid_spec, target_grid(scene))   # before anything of the grid's size exists
     prep = prepare(scene)
     if not prep.target.contains(prep.q):
         lo, hi = prep.target.lower, prep.target.upper
         raise ConfigError(source, "object.pose", list(scene.pose),
                           f"outside the grid around the hand: x in [{lo[0]:.4g}, {hi[0]:.4g}], "
-                          f"y in [{lo[1]:.4g}, {hi[1]:.4g}] (m, world frame)")
+                          f"y in [{lo[1]:.4g}, {hi[1]:.4g}] (m, hand frame)")
     return scene
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
+def _check_memory(source: str, spec: GridSpec, target, scenes: int = 1) -> None:
+    """ConfigError unless the engine's dense grids fit: the target level within ``grid.max_cells``,
+    and the finest grid's memory (:func:`cagejax.caging.memory_estimate`, ``scenes`` checked at
+    once) within the memory available now."""
+    res = list(spec.resolution)
+    if target.size > spec.max_cells:
+        raise ConfigError(source, "grid.resolution", res,
+                          f"the grid would have {target.size:,} cells ({' x '.join(map(str, target.shape))}), more "
+                          f"than grid.max_cells = {spec.max_cells:,}; lower the resolution (or raise grid.max_cells)")
+    need, have = memory_estimate(spec, target, scenes), available_memory()
+    if have is not None and need > have:
+        cells = finest_cells(spec, target)
+        key = "grid.resolution" if cells == target.size else "grid.max_cells"
+        raise ConfigError(source, key, res if key == "grid.resolution" else spec.max_cells,
+                          f"the finest grid would have {cells:,} cells, about {_gb(need)} of memory "
+                          f"({scenes} scene(s)), more than the {_gb(have)} available; lower grid.resolution, "
+                          "grid.max_refinements or grid.max_cells")
 
 
 def load_scene(path: str, overrides: list[str] | None = None) -> Scene:

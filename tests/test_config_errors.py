@@ -116,6 +116,24 @@ BAD = [
      "grid.max_refinements", "2.5", ["integer"]),
     ("negative sample spacing", lambda d: d["grid"].update(sample_spacing=-0.001), None,
      "grid.sample_spacing", "-0.001", ["positive"]),
+    ("infinite sample spacing", lambda d: d["grid"].update(sample_spacing=math.inf), None,
+     "grid.sample_spacing", "inf", ["finite"]),
+    ("nan sample spacing", lambda d: d["grid"].update(sample_spacing=math.nan), None,
+     "grid.sample_spacing", "nan", ["finite"]),
+    ("sample spacing beyond the circumradius", lambda d: d["grid"].update(sample_spacing=0.03), None,
+     "grid.sample_spacing", "0.03", ["circumradius 0.02 m"]),
+    ("sample spacing of a nanometre", lambda d: d["grid"].update(sample_spacing=1e-9), None,
+     "grid.sample_spacing", "1e-09", ["a million boundary samples"]),
+    ("grid beyond max_cells", lambda d: d["grid"].update(resolution=[8192, 8192, 32]), None,
+     "grid.resolution", "[8192, 8192, 32]", ["67,108,864 cells", "grid.max_cells = 16,777,216"]),
+    ("grid beyond the memory", lambda d: d["grid"].update(resolution=[1 << 22, 1 << 22, 32], max_cells=1 << 62,
+                                                          max_refinements=0),
+     None, "grid.resolution", "[4194304, 4194304, 32]", ["17,592,186,044,416 cells", "GB of memory", "available"]),
+    ("refinements beyond the memory", lambda d: d["grid"].update(resolution=[1 << 17, 1 << 17, 32], max_cells=1 << 62,
+                                                                 max_refinements=4),
+     None, "grid.max_cells", str(1 << 62), ["cells", "GB of memory", "available"]),
+    ("hand pose a thousand km away", lambda d: d["hand"].update(pose=[2e6, 0.0, 0.0]), None,
+     "hand.pose", "[2000000.0, 0.0, 0.0]", ["at most 1e+06 m"]),
     ("robot count a float", lambda d: d.update(hand={"type": "disc_robots", "params": {"count": 2.5, "spread": 0.2}}),
      None, "hand.params.count", "2.5", ["integer >= 2"]),
     ("unknown expect", lambda d: d.update(expect="maybe"), None,
@@ -134,6 +152,10 @@ BAD = [
      "hand.params.width", "-0.05", ["positive"]),
     ("--set of an unknown key", None, ["grid.foo=1"],
      "grid.foo", "1", ["allowed"]),
+    ("--set without a key", None, ["=1"],
+     "--set", "'=1'", ["key before '=' is missing"]),
+    ("--set with an empty key part", None, ["hand..width=1"],
+     "--set", "'hand..width=1'", ["empty part"]),
 ]
 
 
@@ -247,6 +269,68 @@ def test_cli_bad_input_exit_2(cli, tmp_path, case):
     assert len(lines) == 1, err
     assert lines[0].startswith("cagejax: error: ") and path in lines[0]
     assert "Traceback" not in err
+
+
+def _one_error_line(rc, out, err, *words):
+    assert rc == 2, (rc, out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cagejax: error: "), err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+@pytest.mark.parametrize("case", ["set =1", "spacing inf", "hand pose", "huge grid"])
+def test_cli_new_input_errors_exit_2(cli, tmp_path, case):
+    path = write(tmp_path)
+    args, key = {"set =1": (["--set", "=1"], "key before '=' is missing"),
+                 "spacing inf": (["--set", "grid.sample_spacing=.inf"], "grid.sample_spacing"),
+                 "hand pose": (["--set", "hand.pose=[1e7, 0, 0]"], "hand.pose"),
+                 "huge grid": (["--set", "grid.resolution=[65536, 65536, 64]"], "grid.max_cells")}[case]
+    rc, out, err = cli("check", path, "--json", *args)
+    _one_error_line(rc, out, err, path, key)
+    assert out == ""
+
+
+SWEEP = dict(GOOD, grid={"resolution": [32, 32, 16], "coarse_levels": 1, "max_refinements": 0},
+             sweep={"width": [0.045, 0.05]})
+
+
+@pytest.mark.parametrize("command", ["sweep", "run", "verify"])
+@pytest.mark.parametrize("where", ["a file", "inside a file", "read-only"])
+def test_cli_out_not_a_writable_directory(cli, tmp_path, command, where):
+    import os
+    path = write(tmp_path, SWEEP)
+    if where == "a file":
+        out = tmp_path / "taken"
+        out.write_text("x")
+        words = ["--out", "is a file"]
+    elif where == "inside a file":
+        (tmp_path / "taken").write_text("x")
+        out = tmp_path / "taken" / "results"
+        words = ["--out", "is a file"]
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes anywhere")
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+        out = ro / "results"
+        words = ["--out", "not writable"]
+    extra = ["--no-refine", "--no-verify"] if command == "run" else []
+    rc, out_text, err = cli(command, path, "--out", str(out), "--quiet", *extra)
+    _one_error_line(rc, out_text, err, path, *words)
+
+
+@pytest.mark.parametrize("command", ["plot", "verify"])
+def test_cli_dir_that_is_not_usable(cli, tmp_path, command):
+    missing = str(tmp_path / "absent")
+    if command == "plot":
+        rc, out, err = cli("plot", missing)
+        _one_error_line(rc, out, err, "DIR", "no such directory")
+    (tmp_path / "a_file").write_text("x")
+    rc, out, err = cli(command, str(tmp_path / "a_file"))
+    _one_error_line(rc, out, err, "a_file")
 
 
 def test_cli_good_config_json(cli, tmp_path):
