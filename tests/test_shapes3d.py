@@ -353,3 +353,41 @@ def test_exact_inside_at_the_junctions(name):
     pts = np.asarray(centre) + rng.uniform(-size, size, size=(1500, 3))
     s, pieces = shape(name), reference(name, p)
     ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=300_000, cover=3e-4, f32=F32)
+
+
+def test_decompositions_compile_in_mujoco():
+    """Every decomposition is valid MJCF: meshes from their vertex lists, geoms of MuJoCo's types; the
+    compiled geoms stay within the shape's circumradius."""
+    mujoco = pytest.importorskip("mujoco")
+
+    def fmt(v):
+        return " ".join(f"{float(c):.9g}" for c in np.ravel(v))
+
+    for name in sorted(PARAMS):
+        s = shape(name)
+        assets, geoms = [], []
+        for i, g in enumerate(s.mujoco_primitives(1e-3)):
+            if g["type"] == "mesh":
+                assets.append(f'<mesh name="m{i}" vertex="{fmt(g["vertices"])}"/>')
+                geoms.append(f'<geom type="mesh" mesh="m{i}"/>')
+            elif g["type"] == "capsule":
+                geoms.append(f'<geom type="capsule" fromto="{fmt(g["fromto"])}" size="{fmt(g["size"])}"/>')
+            elif g["type"] == "box":
+                geoms.append(f'<geom type="box" pos="{fmt(g["pos"])}" size="{fmt(g["size"])}" '
+                             f'quat="{fmt(g["quat"])}"/>')
+            else:
+                geoms.append(f'<geom type="{g["type"]}" pos="{fmt(g["pos"])}" size="{fmt(g["size"])}"/>')
+        xml = (f'<mujoco><asset>{"".join(assets)}</asset><worldbody><body><freejoint/>{"".join(geoms)}'
+               '</body></worldbody></mujoco>')
+        model = mujoco.MjModel.from_xml_string(xml)
+        assert model.ngeom == len(geoms), name
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        assert np.all(np.linalg.norm(data.geom_xpos - data.xpos[1], axis=1) <= s.circumradius() + 1e-6), name
+        if name in ("solid_cylinder", "hollow_cylinder", "cuboid", "sphere"):   # geoms do not overlap
+            volume = model.body_mass[1] / 1000.0                  # MuJoCo's default density, kg/m³
+            n = sum(g["type"] == "mesh" for g in s.mujoco_primitives(1e-3))
+            if name == "solid_cylinder":
+                n = len(s.mujoco_primitives(1e-3)[0]["vertices"]) // 2
+            polygon = n * math.sin(2 * math.pi / n) / (2 * math.pi) if n else 1.0   # N-gon / circle area
+            assert abs(volume - polygon * s.volume()) <= 1e-5 * s.volume(), (name, volume, s.volume())
