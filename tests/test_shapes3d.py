@@ -293,7 +293,8 @@ def test_decomposition_deviation(name):
     pieces = _geom_pieces(dec.geoms)
     surf = ref.union_surface(pieces, 300_000, rng)
     v = np.abs(np.asarray(s.sdf(_p(surf)), np.float64))
-    assert v.max() <= dec.deviation + F32, f"decomposition surface {v.max():.2e} m off, stated {dec.deviation:.2e}"
+    assert v.max() <= dec.deviation + F32, f"decomposition surface {v.max():.2e} m off, " \
+                                           f"stated {dec.deviation:.2e}"
     shape_surf = ref.union_surface(reference(name, PARAMS[name]), 20_000, rng)
     d = ref.cloud_distance(surf, shape_surf)
     assert d.max() <= dec.deviation + 4e-4, f"shape surface {d.max():.2e} m off, stated {dec.deviation:.2e}"

@@ -212,10 +212,11 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
     positive."""
     r = np.asarray(r, float)
     t = np.trace(r)
+    xx, yy, zz = r[0, 0], r[1, 1], r[2, 2]
     cands = [np.array([1 + t, r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]),
-             np.array([r[2, 1] - r[1, 2], 1 + r[0, 0] - r[1, 1] - r[2, 2], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0]]),
-             np.array([r[0, 2] - r[2, 0], r[0, 1] + r[1, 0], 1 - r[0, 0] + r[1, 1] - r[2, 2], r[1, 2] + r[2, 1]]),
-             np.array([r[1, 0] - r[0, 1], r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1 - r[0, 0] - r[1, 1] + r[2, 2]])]
+             np.array([r[2, 1] - r[1, 2], 1 + xx - yy - zz, r[0, 1] + r[1, 0], r[0, 2] + r[2, 0]]),
+             np.array([r[0, 2] - r[2, 0], r[0, 1] + r[1, 0], 1 - xx + yy - zz, r[1, 2] + r[2, 1]]),
+             np.array([r[1, 0] - r[0, 1], r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1 - xx - yy + zz])]
     q = max(cands, key=lambda c: np.linalg.norm(c))
     q = q / np.linalg.norm(q)
     first = q[np.nonzero(np.abs(q) > 1e-12)[0][0]]
