@@ -121,7 +121,9 @@ def encode(result) -> dict:
 def block_shape(shape: tuple[int, ...], chunk_size: int) -> tuple[int, ...]:
     """The shape of a sweep's chunks: the block of at most ``chunk_size`` points that tiles a grid
     of ``shape`` in the fewest blocks (each one kernel batch of ``chunk_size``), ties broken towards
-    long blocks along the last axes (C order). One axis: ``min(n, chunk_size)``, flat ranges."""
+    long blocks along the last axes (C order). One axis: ``min(n, chunk_size)``, flat ranges. Where
+    the axes do not split evenly, blocks pad more than flat ranges would: 17 x 9 points at 8 per
+    batch take 25 blocks of 4 x 2 (flat: 20 batches), at 9 per batch 17 blocks of 1 x 9."""
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1, not {chunk_size}")
     options = [range(min(n, chunk_size), 0, -1) for n in shape]
