@@ -146,7 +146,7 @@ def _do_sweep(args):
     from .sweep import chunks, my_chunks, sweep
     if args.distributed:
         _init_distributed()
-    scene, spec, data = load_sweep(args.config, args.set)
+    scene, spec, data = load_sweep(args.config, args.set, chunk=args.chunk)
     data = dict(data, name=scene.name)
     out = args.out or os.path.join("runs", scene.name)
     _writable_dir(out, args.config)

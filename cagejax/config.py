@@ -210,7 +210,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
     if "sweep" in data:                       # checked here too: a typo never passes silently
         from .sweep import parse_sweep
         try:
-            parse_sweep(data["sweep"], type(hand_obj))
+            parse_sweep(data["sweep"], hand_obj)
         except ParamError as e:
             raise ConfigError(source, e.key, e.value, e.allowed) from None
     if "verify" in data:
@@ -273,9 +273,10 @@ def _check_memory(source: str, spec: GridSpec, target, scenes: int = 1) -> None:
         cells = finest_cells(spec, target)
         key = "grid.resolution" if cells == target.size else "grid.max_cells"
         raise ConfigError(source, key, res if key == "grid.resolution" else spec.max_cells,
-                          f"the finest grid would have {cells:,} cells, about {_gb(need)} of memory "
-                          f"({scenes} scene(s)), more than the {_gb(have)} available; lower grid.resolution, "
-                          "grid.max_refinements or grid.max_cells")
+                          f"the finest grid would have {cells:,} cells, about {_gb(need)} of memory"
+                          + (f" for {scenes} scenes held at once" if scenes > 1 else "")
+                          + f", more than the {_gb(have)} available; lower grid.resolution, grid.max_refinements "
+                          "or grid.max_cells" + (" (or the sweep's --chunk)" if scenes > 1 else ""))
 
 
 def load_scene(path: str, overrides: list[str] | None = None) -> Scene:
@@ -285,19 +286,22 @@ def load_scene(path: str, overrides: list[str] | None = None) -> Scene:
     return scene_from_dict(data, source=path, name=stem)
 
 
-def load_sweep(path: str, overrides: list[str] | None = None):
+def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None = None):
     """Read a config with a ``sweep:`` key: ``(scene, spec, resolved mapping)``; every sweep point is
-    validated (an impossible hand at some point is an error naming it)."""
-    from .sweep import parse_sweep, point_scene
+    validated (an impossible hand at some point is an error naming it). With ``chunk`` (points per
+    batch), the memory of the batches a sweep holds at once is checked too."""
+    from .sweep import IN_FLIGHT, parse_sweep, point_scene
     data = apply_overrides(read(path), overrides or [], path)
     stem = os.path.splitext(os.path.basename(path))[0]
     scene = scene_from_dict(data, source=path, name=stem)
     if "sweep" not in data:
         raise ConfigError(path, "sweep", None, "is required for a sweep: PARAM: {start, stop, num} or [values]")
     try:
-        spec = parse_sweep(data["sweep"], type(scene.hand))
+        spec = parse_sweep(data["sweep"], scene.hand)
         for point in spec.points():
             point_scene(scene, point)
     except ParamError as e:
         raise ConfigError(path, e.key, e.value, e.allowed) from None
+    if chunk is not None:
+        _check_memory(path, scene.grid, target_grid(scene), min(chunk, spec.size) * IN_FLIGHT)
     return scene, spec, data

@@ -375,3 +375,22 @@ def test_cli_set_applies_in_order(cli, tmp_path):
     d = json.loads(out)
     assert d["verdict"] == "not_caged"
     assert d["resolution"][0] == 32 * 2 ** d["refinements"]
+
+
+def test_sweep_memory_counts_the_scenes_held_at_once(cli, tmp_path, monkeypatch):
+    """One check of a 512 x 512 disc grid needs ~42 MB; a sweep holds a batch of points per chunk and
+    two chunks at once: with 100 MB available, the config loads but the sweep is refused (exit 2, one
+    line) before anything is allocated or written."""
+    import cagejax.config as config
+    from cagejax.config import load_sweep
+    monkeypatch.setattr(config, "available_memory", lambda: 100_000_000)
+    data = dict(SWEEP, grid={"resolution": [512, 512, 16], "coarse_levels": 1, "max_refinements": 0})
+    path = write(tmp_path, data)
+    load_sweep(path)                                            # one scene: fits
+    with pytest.raises(ConfigError) as info:
+        load_sweep(path, chunk=8)
+    assert info.value.key == "grid.resolution" and "4 scenes held at once" in str(info.value)
+    out = tmp_path / "results"
+    rc, text, err = cli("sweep", path, "--out", str(out), "--quiet")
+    _one_error_line(rc, text, err, path, "grid.resolution", "GB of memory", "--chunk")
+    assert not out.exists()
