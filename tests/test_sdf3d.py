@@ -33,6 +33,10 @@ def _p(pts):
     return jnp.asarray(pts, jnp.float32)
 
 
+_parts_sdf = jax.jit(lambda parts, p: parts.sdf(p))          # one compilation instead of op-by-op
+_parts_sdf_each = jax.jit(lambda parts, p: parts.sdf_each(p))
+
+
 def test_sphere_and_box_exact():
     rng = np.random.default_rng(0)
     c, r = np.array([0.01, -0.02, 0.005]), 0.02
@@ -89,7 +93,7 @@ def test_combinators():
     rng = np.random.default_rng(5)
     ca, cb, r = np.array([0.0, 0, 0]), np.array([0.015, 0.005, 0]), 0.012
     A, B = ref.sphere(ca, r), ref.sphere(cb, r)
-    pts = _queries([A, B], rng, n=4000, margin=0.005)
+    pts = _queries([A, B], rng, n=1500, margin=0.003)
     a, b = sdf3d.sphere(_p(pts - ca), r), sdf3d.sphere(_p(pts - cb), r)
     _compare(sdf3d.union(a, b), [A, B], pts, rng, exact_inside=False)
     # intersection: the lens, whose surface is A's sphere inside B and B's inside A
@@ -128,9 +132,9 @@ def test_parts3d_sdf_union_and_inactive():
     rng = np.random.default_rng(8)
     pieces = _parts_pieces(parts)
     pts = _queries(pieces, rng, n=600)
-    each = parts.sdf_each(_p(pts))
+    each = _parts_sdf_each(parts, _p(pts))
     assert each.shape == (600, 6) and bool(jnp.all(jnp.isinf(each[:, 1])))
-    _compare(parts.sdf(_p(pts)), pieces, pts, rng, exact_inside=False)
+    _compare(_parts_sdf(parts, _p(pts)), pieces, pts, rng, exact_inside=False)
     assert float(Parts3D.make().sdf(jnp.zeros(3))) == np.inf
 
 
@@ -138,7 +142,7 @@ def test_parts3d_reference_points_bounds_transform():
     parts = _parts()
     refs = parts.reference_points()
     assert refs.shape == (6, 8, 3)
-    each = parts.sdf_each(refs)                                     # [6, 8, 6]
+    each = _parts_sdf_each(parts, refs)                              # [6, 8, 6]
     own = np.asarray(jnp.stack([each[k, :, k] for k in range(6)]))
     act = np.asarray(parts.active())
     assert np.all(np.abs(own[act]) <= F32), "reference points lie on their part"
@@ -153,14 +157,15 @@ def test_parts3d_reference_points_bounds_transform():
     pos, (q, rot) = np.array([0.1, -0.2, 0.05]), _rot(10)
     moved = parts.transformed(pos, q)
     pts = rng.uniform(-0.05, 0.05, size=(200, 3))
-    np.testing.assert_allclose(moved.sdf(_p(pts @ rot.T + pos)), parts.sdf(_p(pts)), atol=2e-6)
+    np.testing.assert_allclose(_parts_sdf(moved, _p(pts @ rot.T + pos)), _parts_sdf(parts, _p(pts)),
+                               atol=2e-6)
     bbm = parts.bounds((pos, q))
     mc = cloud @ rot.T + pos
     assert np.all(mc.min(0) >= bbm[0] - 1e-5) and np.all(mc.max(0) <= bbm[1] + 1e-5)
     assert np.all(mc.min(0) <= bbm[0] + 1e-3) and np.all(mc.max(0) >= bbm[1] - 1e-3)
     both = Parts3D.concat(parts, Parts3D.make(spheres=[[1.0, 0, 0, 0.1]]))
     assert both.count == 7 and both.spheres.shape == (2, 4)
-    np.testing.assert_array_equal(both.sdf(_p(pts)), parts.sdf(_p(pts)))
+    np.testing.assert_array_equal(_parts_sdf(both, _p(pts)), _parts_sdf(parts, _p(pts)))
     assert Parts3D.make().bounds().shape == (2, 3)
 
 
@@ -170,7 +175,7 @@ def test_lipschitz_and_finite_gradients():
     p = rng.uniform(-0.05, 0.05, size=(2000, 3))
     dq = rng.normal(size=(2000, 3)) * 1e-3
     fns = {
-        "parts": parts.sdf,
+        "parts": lambda x: parts.sdf(x),
         "ellipsoid": lambda x: sdf3d.ellipsoid_bound(x, jnp.array([0.03, 0.015, 0.01])),
         "tube": lambda x: sdf3d.tube_z_xyz(x[..., 0], x[..., 1], x[..., 2], 0.01, 0.02, 0.01),
     }

@@ -42,10 +42,6 @@ _WIDTHS = {"boxes": 10, "spheres": 4, "capsules": 7, "cylinders": 7, "tori": 8}
 _FLAGS = ("box_active", "sphere_active", "capsule_active", "cylinder_active", "torus_active")
 
 
-def _rows(rows, width: int) -> Array:
-    return jnp.reshape(jnp.asarray(rows, jnp.float32), (-1, width))
-
-
 def _perpendicular_basis(u: Array):
     """Two unit vectors ``e1, e2`` with ``(e1, e2, u)`` orthonormal, for unit ``u[..., 3]``."""
     ex = jnp.array([1.0, 0.0, 0.0], u.dtype)
@@ -78,33 +74,41 @@ class Parts3D:
         rotation) or 10; quaternions and torus axes are normalised here. ``*_active`` default to "every
         extent > 0" (box: all half sizes; sphere, capsule, torus: radius / minor radius; cylinder: radius
         and length)."""
-        b = jnp.asarray(boxes, jnp.float32)
+        given = (boxes, spheres, capsules, cylinders, tori, box_active, sphere_active, capsule_active,
+                 cylinder_active, torus_active)
+        traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(given))
+        xp = jnp if traced else np        # concrete input: NumPy, then one transfer per field (fast)
+
+        def rows(v, width):
+            return xp.reshape(xp.asarray(v, xp.float32), (-1, width))
+
+        def unit(v, default):
+            n = xp.sqrt(xp.sum(v * v, -1, keepdims=True))
+            ok = n > 0
+            return xp.where(ok, v / xp.where(ok, n, 1.0), xp.asarray(default, xp.float32))
+
+        b = xp.asarray(boxes, xp.float32)
         if b.size and b.shape[-1] == 6:
-            b = jnp.concatenate([b, jnp.broadcast_to(jnp.array([1.0, 0, 0, 0], jnp.float32),
-                                                     b.shape[:-1] + (4,))], -1)
-        b = _rows(b, 10)
-        b = jnp.concatenate([b[:, :6], _sdf.quat_normalize(b[:, 6:10])], -1)
-        s = _rows(spheres, 4)
-        c = _rows(capsules, 7)
-        y = _rows(cylinders, 7)
-        t = _rows(tori, 8)
-        ax = t[:, 3:6]
-        n = _sdf.safe_norm(ax)[:, None]
-        ax = jnp.where(n > 0, ax / jnp.where(n > 0, n, 1.0), jnp.array([0.0, 0, 1], jnp.float32))
-        t = jnp.concatenate([t[:, :3], ax, t[:, 6:8]], -1)
+            b = xp.concatenate([b, xp.broadcast_to(xp.asarray([1.0, 0, 0, 0], xp.float32),
+                                                   b.shape[:-1] + (4,))], -1)
+        b = rows(b, 10)
+        b = xp.concatenate([b[:, :6], unit(b[:, 6:10], [1.0, 0, 0, 0])], -1)
+        s, c, y, t = rows(spheres, 4), rows(capsules, 7), rows(cylinders, 7), rows(tori, 8)
+        t = xp.concatenate([t[:, :3], unit(t[:, 3:6], [0.0, 0, 1]), t[:, 6:8]], -1)
         if box_active is None:
-            box_active = jnp.all(b[:, 3:6] > 0, -1)
+            box_active = xp.all(b[:, 3:6] > 0, -1)
         if sphere_active is None:
             sphere_active = s[:, 3] > 0
         if capsule_active is None:
             capsule_active = c[:, 6] > 0
         if cylinder_active is None:
-            cylinder_active = (y[:, 6] > 0) & (_sdf.safe_norm(y[:, 3:6] - y[:, 0:3]) > 0)
+            d = y[:, 3:6] - y[:, 0:3]
+            cylinder_active = (y[:, 6] > 0) & (xp.sum(d * d, -1) > 0)
         if torus_active is None:
             torus_active = t[:, 7] > 0
-        return Parts3D(b, s, c, y, t, jnp.asarray(box_active, bool), jnp.asarray(sphere_active, bool),
-                       jnp.asarray(capsule_active, bool), jnp.asarray(cylinder_active, bool),
-                       jnp.asarray(torus_active, bool))
+        flags = [jnp.asarray(xp.asarray(f).astype(bool)) for f in
+                 (box_active, sphere_active, capsule_active, cylinder_active, torus_active)]
+        return Parts3D(*(jnp.asarray(v) for v in (b, s, c, y, t)), *flags)
 
     @staticmethod
     def concat(a: "Parts3D", b: "Parts3D") -> "Parts3D":
