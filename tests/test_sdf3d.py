@@ -215,3 +215,17 @@ def test_quaternion_helpers(q):
     q2 = sdf3d.quat_normalize(jnp.array([0.1, 0.7, -0.2, 0.3]))
     np.testing.assert_allclose(sdf3d.quat_rotate(sdf3d.quat_multiply(q, q2), v),
                                sdf3d.quat_rotate(q, sdf3d.quat_rotate(q2, v)), atol=1e-6)
+
+
+def test_make_traced_equals_concrete():
+    """``make`` takes a NumPy path on concrete input and a jnp path under jit: same parts."""
+    p = _parts()
+    rows = {k: getattr(p, k) for k in ("boxes", "spheres", "capsules", "cylinders", "tori")}
+    rows["boxes"] = rows["boxes"].at[0, 6:10].multiply(3.0)          # un-normalised quaternion
+    rows["tori"] = rows["tori"].at[0, 3:6].multiply(0.5)             # un-normalised axis
+    eager = Parts3D.make(**rows)
+    traced = jax.jit(lambda r: Parts3D.make(**r))(rows)
+    for a, b in zip(jax.tree_util.tree_leaves(eager), jax.tree_util.tree_leaves(traced)):
+        np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), atol=1e-7)
+    np.testing.assert_allclose(eager.boxes, p.boxes, atol=1e-7)
+    np.testing.assert_allclose(eager.tori, p.tori, atol=1e-7)
