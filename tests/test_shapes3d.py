@@ -88,6 +88,25 @@ def test_sdf_against_reference(name):
         factor = r.min() / r.max()
     ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=300_000, cover=3e-4,
                     exact_inside=kind == "exact", factor=factor, f32=F32)
+    if kind == "exact":
+        _projection_check(s, pieces, pts)
+
+
+def _projection_check(s, pieces, pts, delta=2e-5):
+    """Exactness to ``delta`` (finer than any cloud): for an exact SDF ``f`` the point
+    ``q = p − f(p) ∇f(p)`` is on the surface, so the reference membership flips across ``q`` along
+    ``∇f``, and the distance from ``p`` to the surface is at most ``|f(p)|`` (plus ``delta``)."""
+    import jax
+    x = _p(pts)
+    v = np.asarray(s.sdf(x), np.float64)
+    g = np.asarray(jax.vmap(jax.grad(lambda p: s.sdf(p)))(x), np.float64)
+    q = pts - v[:, None] * g
+    far = np.abs(v) > 4 * delta
+    assert np.allclose(np.linalg.norm(g[far], axis=1), 1.0, atol=1e-4)
+    inside_before = ref.union_inside(pieces, q - delta * g)
+    outside_after = ~ref.union_inside(pieces, q + delta * g)
+    ok = inside_before & outside_after
+    assert ok[far].mean() == 1.0, f"{(~ok[far]).sum()} projections miss the surface"
 
 
 @pytest.mark.parametrize("name", sorted(PARAMS))
