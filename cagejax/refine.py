@@ -463,7 +463,7 @@ def _sweep_axes(scene: Scene) -> dict:
     if not raw:
         return {}
     from .sweep import POSE_AXES, parse_sweep
-    spec = parse_sweep(raw, type(scene.hand))
+    spec = parse_sweep(raw, scene.hand)
     return {n: (min(v), max(v)) for n, v in zip(spec.names, spec.values) if n not in POSE_AXES}
 
 

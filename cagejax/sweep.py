@@ -56,16 +56,27 @@ class SweepSpec:
             yield dict(zip(self.names, combo))
 
 
-def parse_sweep(raw, hand_cls, key: str = "sweep") -> SweepSpec:
-    """Validate a ``sweep:`` mapping; errors are :class:`ParamError` naming ``sweep.NAME``."""
+def parse_sweep(raw, hand, key: str = "sweep") -> SweepSpec:
+    """Validate a ``sweep:`` mapping; errors are :class:`ParamError` naming ``sweep.NAME``.
+
+    ``hand``: the scene's hand; its :meth:`~cagejax.hands.base.Hand.sweepable_paths` are the names a
+    key may take (``width``; for a ``primitives`` hand dotted paths such as ``rigid.3.capsule.radius``),
+    besides the pose offsets. Keys name the parameter as under ``hand.params`` (no ``hand.params.``
+    prefix). A hand family (a class) allows the parameters every hand of it has."""
     if not isinstance(raw, dict) or not raw:
         raise ParamError(key, raw, "must be a mapping PARAM: {start, stop, num} or PARAM: [values]")
-    allowed = [k for k, p in hand_cls.PARAMS.items() if p.kind != "count"] + list(POSE_AXES)
+    if isinstance(hand, type):
+        from .hands.base import SCALAR_KINDS
+        paths = [k for k, p in hand.PARAMS.items() if p.kind in SCALAR_KINDS]
+        unit = _class_unit(hand)
+    else:
+        paths, unit = list(hand.sweepable_paths()), hand.sweep_unit
+    allowed = paths + list(POSE_AXES)
     names, values, units = [], [], []
     for name, spec in raw.items():
         k = f"{key}.{name}"
         if name not in allowed:
-            raise ParamError(k, spec, f"cannot be swept; allowed: {', '.join(allowed)}")
+            raise ParamError(k, spec, _not_sweepable(str(name), allowed))
         if isinstance(spec, dict):
             extra = set(spec) - {"start", "stop", "num"}
             if extra or set(spec) != {"start", "stop", "num"}:
@@ -81,10 +92,25 @@ def parse_sweep(raw, hand_cls, key: str = "sweep") -> SweepSpec:
             raise ParamError(k, spec, "must be {start, stop, num} or a non-empty list of numbers")
         names.append(name)
         values.append(vals)
-        kind = hand_cls.PARAMS[name].kind if name in hand_cls.PARAMS else None
-        units.append("rad" if name == "pose_theta" or kind == "angle" else
-                     "m" if name in POSE_AXES or kind in ("length", "nonneg_length") else "")
+        units.append("rad" if name == "pose_theta" else "m" if name in POSE_AXES else unit(name))
     return SweepSpec(tuple(names), tuple(values), tuple(units))
+
+
+def _class_unit(hand_cls):
+    def unit(name):
+        kind = hand_cls.PARAMS[name].kind
+        return {"length": "m", "nonneg_length": "m", "angle": "rad"}.get(kind, "")
+    return unit
+
+
+def _not_sweepable(name: str, allowed: list[str]) -> str:
+    """What a bad sweep key is told: the names it may take (and how a near miss is written)."""
+    hint = ""
+    if name.startswith("hand.params."):
+        hint = f"write it without the hand.params. prefix ({name[len('hand.params.'):]}); "
+    elif "." in name:
+        hint = "a dotted path names one number inside the hand's lists (LIST.INDEX.KIND.FIELD[.COMPONENT]); "
+    return f"cannot be swept; {hint}allowed: {', '.join(allowed)}"
 
 
 def _number(v) -> bool:
@@ -197,7 +223,7 @@ def sweep(scene: Scene, spec: SweepSpec | None = None, chunk_size: int = DEFAULT
     if spec is None:
         if not scene.config or "sweep" not in scene.config:
             raise ValueError("the scene's config has no sweep: key; pass a SweepSpec")
-        spec = parse_sweep(scene.config["sweep"], type(scene.hand))
+        spec = parse_sweep(scene.config["sweep"], scene.hand)
     scenes = [point_scene(scene, p) for p in spec.points()]
     box = envelope(scenes)
     out = {f: np.full(spec.size, np.nan if f in FLOAT_FIELDS else NOT_COMPUTED, np.float64) for f in FIELDS}

@@ -79,9 +79,15 @@ def test_shape_contract(name):
         assert float(shape.sdf(jnp.zeros((1, 2)))[0]) < 0
 
 
+PRIMITIVES = {"rigid": [{"box": {"center": [0.0, -0.005], "half_size": [0.03, 0.005]}},
+                        {"disc": {"center": [0.025, 0.02], "radius": 0.005}}],
+              "soft": [{"capsule": {"from": [-0.02, 0.0], "to": [-0.02, 0.03], "radius": 0.004}}]}
+NAMED = [n for n in sorted(HANDS) if n != "primitives"]   # families of named scalar parameters
+
+
 @pytest.mark.parametrize("name", sorted(HANDS))
 def test_hand_contract(name):
-    params = {"disc_robots": {"spread": 0.3}, "parallel_gripper": {"width": 0.05}}[name]
+    params = {"disc_robots": {"spread": 0.3}, "parallel_gripper": {"width": 0.05}, "primitives": PRIMITIVES}[name]
     hand = HANDS[name].from_params(params)
     for parts in (hand.rigid_parts(), hand.soft_parts()):
         assert parts.count > 0
@@ -106,7 +112,7 @@ def _part_box(parts, k) -> np.ndarray:
     return np.array([[cx - hx, cy - hy], [cx + hx, cy + hy]])
 
 
-@pytest.mark.parametrize("name", sorted(HANDS))
+@pytest.mark.parametrize("name", NAMED)
 @pytest.mark.parametrize("scale", [1.0, 0.6])
 def test_soft_parts_are_a_layer_of_the_soft_thickness_on_the_rigid_parts(name, scale):
     """``A'`` (rigid ∪ soft) adds to ``A`` a layer exactly the family's soft thickness deep: every
@@ -136,9 +142,10 @@ def test_soft_parts_are_a_layer_of_the_soft_thickness_on_the_rigid_parts(name, s
     assert not np.any(np.asarray(bare.soft_parts().active()))
 
 
-@pytest.mark.parametrize("name", sorted(HANDS))
+@pytest.mark.parametrize("name", NAMED)
 def test_hand_is_traceable(name):
-    """Hands are pytrees: jit and vmap over their float parameters work."""
+    """Hands are pytrees: jit and vmap over their float parameters work (the primitives hand's
+    values: tests/test_hands3d.py)."""
     import jax
     params = {"disc_robots": {"spread": 0.3}, "parallel_gripper": {"width": 0.05}}[name]
     hand = HANDS[name].from_params(params)

@@ -1,4 +1,4 @@
-"""The hand contract (DESIGN §2).
+"""The hand contract.
 
 A hand family is a frozen dataclass registered as a pytree. Float parameters are array leaves (so a
 sweep can ``vmap`` over them); structural ones (counts) are static metadata. It provides
@@ -17,6 +17,8 @@ import numpy as np
 
 from ..geometry import Parts
 from ..spec import Param, coerce_params
+
+SCALAR_KINDS = ("length", "nonneg_length", "angle", "number")   # Param kinds that hold one float
 
 
 def pytree_hand(static: tuple[str, ...] = ()):
@@ -61,6 +63,17 @@ class Hand:
         """Parameter ``name`` as a plain float, as the user wrote it (the shortest decimal that
         round-trips the stored float32, so 0.03 reads 0.03, not 0.029999999329447746)."""
         return float(str(np.float32(getattr(self, name))))
+
+    def sweepable_paths(self) -> list[str]:
+        """The names a ``sweep:`` key may take for this hand: its scalar parameters (every parameter
+        but counts). Families whose parameters are not all scalars (``primitives``) list the dotted
+        path of each number instead."""
+        return [k for k, p in self.PARAMS.items() if p.kind in SCALAR_KINDS]
+
+    def sweep_unit(self, path: str) -> str:
+        """Unit of the sweepable parameter ``path``: ``"m"``, ``"rad"``, or ``""`` where it has none."""
+        kind = self.PARAMS[path].kind if path in self.PARAMS else None
+        return {"length": "m", "nonneg_length": "m", "angle": "rad"}.get(kind, "")
 
     def params(self) -> dict:
         return {f.name: (getattr(self, f.name) if f.name in self.STATIC else self.value(f.name))

@@ -230,6 +230,14 @@ class PrimitiveHand:
                 paths.extend([base] if size == 1 else [f"{base}.{j}" for j in range(size)])
         return paths
 
+    def sweep_unit(self, path: str) -> str:
+        """Unit of the number at dotted ``path``: ``"m"`` (coordinates, sizes), ``"rad"`` (angles) or
+        ``""`` (quaternion and axis components)."""
+        bits = path.split(".")
+        fields = {f.name: f for f in self.SCHEMA.get(bits[2], ())} if len(bits) > 3 else {}
+        kind = fields[bits[3]].kind if bits[3:4] and bits[3] in fields else None
+        return {"coordinate": "m", "size": "m", "positive": "m", "angle": "rad"}.get(kind, "")
+
     def value(self, name: str):
         """``rigid`` or ``soft`` as in :meth:`params`, or the number at a dotted path (as a float)."""
         if name in LISTS:
@@ -320,3 +328,56 @@ class Primitives(PrimitiveHand, Hand):
     def soft_parts(self) -> Parts:
         """The ``soft`` list, as for :meth:`rigid_parts`."""
         return self._parts("soft")
+
+    def soft_part_thicknesses(self, samples_per_part: int = 400) -> np.ndarray:
+        """``[count]`` thickness (m) of every soft part (boxes then discs, as :meth:`soft_parts`; 0 for
+        an absent one): the largest distance from its free surface (its boundary outside the rigid
+        parts) to the rigid parts, i.e. how far it can be squeezed before the rigid core is reached;
+        capped by the part's own thickness (twice its smallest half size or its radius) where no
+        rigid part is under it; 0 for a part that lies inside the rigid parts (it never touches
+        first). Sampled at ``samples_per_part`` boundary points (host, float64)."""
+        from ..geometry import sampling
+        rigid, soft = self.rigid_parts(), self.soft_parts()
+        boxes, discs = np.asarray(soft.boxes, np.float64), np.asarray(soft.discs, np.float64)
+        active = np.asarray(soft.active())
+        out = np.zeros(len(boxes) + len(discs))
+        for k in np.nonzero(active)[0]:
+            if k < len(boxes):
+                cx, cy, hx, hy = boxes[k]
+                corners = np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])
+                pts = sampling.polyline(corners, 4 * (hx + hy) / samples_per_part)
+                own = 2 * min(hx, hy)
+            else:
+                cx, cy, r = discs[k - len(boxes)]
+                pts = sampling.ellipse(r, r, 2 * math.pi * r / samples_per_part) + np.array([cx, cy])
+                own = 2 * r
+            d = np.asarray(rigid.sdf(jnp.asarray(pts, jnp.float32)), np.float64) if rigid.count else \
+                np.full(len(pts), np.inf)
+            free = d[d > 0]
+            out[k] = min(float(free.max()), own) if len(free) else 0.0
+        return out
+
+    def mujoco_layout(self, open_factor: float) -> dict:
+        """The MJCF layout (the contract of the 2D families' ``mujoco_layout``, see
+        :func:`cagejax.sim.model.build_model`) of a fixed hand: one actuated anchor body ``base``
+        (0.2 kg, slide joints x and y; the protocol moves the whole hand through it) carrying every
+        part, rigid and soft, in the hand frame: boxes ``(cx, cy, hx, hy, soft)``, discs
+        ``(cx, cy, r, soft)`` (a capsule is its box and two end discs, exactly as in the SDF parts).
+        Nothing opens or closes (``open`` is zero whatever ``open_factor``): the object starts at its
+        pose and the fixture holds it or not. Parts of zero size are left out, as are soft parts of
+        thickness 0 (inside the rigid parts). ``soft_thickness``: the largest soft part's thickness
+        (:meth:`soft_part_thicknesses`; 0 without soft parts), which sets the pad stiffness and the
+        hold tolerance."""
+        del open_factor                     # a fixed hand does not open
+        parts = []
+        thick = self.soft_part_thicknesses()
+        for soft, group in ((False, self.rigid_parts()), (True, self.soft_parts())):
+            boxes, discs = np.asarray(group.boxes, np.float64), np.asarray(group.discs, np.float64)
+            active = np.asarray(group.active())
+            for k, on in enumerate(active):
+                if not on or (soft and not thick[k] > 0):
+                    continue
+                row = boxes[k] if k < len(boxes) else discs[k - len(boxes)]
+                parts.append(tuple(_shortest(x) for x in row) + (soft,))
+        return {"anchors": [{"name": "base", "pos": (0.0, 0.0), "open": (0.0, 0.0), "mass": 0.2, "parts": parts}],
+                "fingers": [], "soft_thickness": float(thick.max()) if len(thick) else 0.0, "floor": False}
