@@ -239,3 +239,21 @@ def union_inside(pieces: list[Piece], pts: np.ndarray) -> np.ndarray:
 
 def cloud_distance(cloud: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return cKDTree(cloud).query(pts)[0]
+
+
+def projection_check(f, pieces, pts, delta=2e-5, sides=(True, True)):
+    """Exactness of ``f`` (``[N, 3]`` float32 → ``[N]``) to ``delta``, finer than any cloud: for an
+    exact SDF the point ``q = p − f(p) ∇f(p)`` is on the surface, so the reference membership flips
+    across ``q`` along ``∇f`` and the distance from ``p`` to the surface is at most ``|f(p)| + delta``.
+    ``sides``: check points (outside, inside)."""
+    import jax
+    import jax.numpy as jnp
+    x = jnp.asarray(pts, jnp.float32)
+    v = np.asarray(jax.jit(f)(x), np.float64)
+    g = np.asarray(jax.jit(jax.vmap(jax.grad(lambda p: f(p[None])[0])))(x), np.float64)
+    q = pts - v[:, None] * g
+    use = (np.abs(v) > 4 * delta) & np.where(v > 0, sides[0], sides[1])
+    assert use.sum() > 20
+    assert np.allclose(np.linalg.norm(g[use], axis=1), 1.0, atol=1e-4)
+    ok = union_inside(pieces, q - delta * g) & ~union_inside(pieces, q + delta * g)
+    assert ok[use].all(), f"{(~ok[use]).sum()} projections miss the surface"

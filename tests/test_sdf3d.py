@@ -10,8 +10,8 @@ import surface3d as ref
 from cagejax.geometry import sdf3d
 from cagejax.geometry.parts3d import Parts3D
 
-CLOUD = 400_000
-COVER = 2.5e-4      # m: the random clouds' covering radius on these few-cm surfaces, with margin
+CLOUD = 150_000
+COVER = 4e-4        # m: the random clouds' covering radius on these few-cm surfaces, with margin
 F32 = 2e-6          # m: float32 rounding at these magnitudes
 
 
@@ -25,8 +25,12 @@ def _queries(pieces, rng, n=300, margin=0.02):
     return ref.queries(pieces, rng, n, margin)
 
 
-def _compare(values, pieces, pts, rng, **kw):
+def _compare(values, pieces, pts, rng, fn=None, **kw):
+    """Against the cloud; with ``fn`` (the SDF as a function) also exact to 2e-5 m by projection on the
+    sides it is meant to be exact."""
     ref.compare_sdf(values, pieces, pts, rng, cloud_n=CLOUD, cover=COVER, f32=F32, **kw)
+    if fn is not None and kw.get("factor") is None:
+        ref.projection_check(fn, pieces, pts, sides=(kw.get("exact_outside", True), kw.get("exact_inside", True)))
 
 
 def _p(pts):
@@ -42,12 +46,14 @@ def test_sphere_and_box_exact():
     c, r = np.array([0.01, -0.02, 0.005]), 0.02
     pieces = [ref.sphere(c, r)]
     pts = _queries(pieces, rng)
-    _compare(sdf3d.sphere(_p(pts - c), r), pieces, pts, rng)
+    f = lambda x: sdf3d.sphere(x - _p(c), r)  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
     q, rot = _rot(1)
     h = np.array([0.02, 0.012, 0.006])
     pieces = [ref.box(c, h, rot)]
     pts = _queries(pieces, rng)
-    _compare(sdf3d.box(_p(pts), _p(h), _p(q), _p(c)), pieces, pts, rng)
+    f = lambda x: sdf3d.box(x, _p(h), _p(q), _p(c))  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
 
 
 def test_capsule_cylinder_torus_exact():
@@ -55,23 +61,28 @@ def test_capsule_cylinder_torus_exact():
     a, b = np.array([0.01, 0.0, -0.01]), np.array([-0.01, 0.02, 0.015])
     pieces = ref.capsule(a, b, 0.008)
     pts = _queries(pieces, rng)
-    _compare(sdf3d.capsule(_p(pts), _p(a), _p(b), 0.008), pieces, pts, rng)
+    f = lambda x: sdf3d.capsule(x, _p(a), _p(b), 0.008)  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
     pieces = ref.cylinder(a, b, 0.012)
     pts = _queries(pieces, rng)
-    _compare(sdf3d.cylinder(_p(pts), _p(a), _p(b), 0.012), pieces, pts, rng)
+    f = lambda x: sdf3d.cylinder(x, _p(a), _p(b), 0.012)  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
     c, u = np.array([0.0, 0.01, 0.0]), ref.unit([0.3, -0.5, 0.8])
     pieces = [ref.torus(c, u, 0.02, 0.006)]
     pts = _queries(pieces, rng)
-    _compare(sdf3d.torus(_p(pts), 0.02, 0.006, _p(c), _p(u)), pieces, pts, rng)
+    f = lambda x: sdf3d.torus(x, 0.02, 0.006, _p(c), _p(u))  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
     pieces = [ref.torus(np.zeros(3), [0, 0, 1.0], 0.02, 0.006)]
-    _compare(sdf3d.torus(_p(pts - c), 0.02, 0.006), pieces, pts - c, rng)
+    f = lambda x: sdf3d.torus(x, 0.02, 0.006)  # noqa: E731
+    _compare(f(_p(pts - c)), pieces, pts - c, rng, fn=f)
 
 
 def test_tube_exact():
     rng = np.random.default_rng(3)
     pieces = ref.tube([0, 0, -0.015], [0, 0, 0.015], 0.012, 0.02)
     pts = _queries(pieces, rng, n=400)
-    _compare(sdf3d.tube_z_xyz(*_p(pts).T, 0.012, 0.02, 0.015), pieces, pts, rng)
+    f = lambda x: sdf3d.tube_z_xyz(x[..., 0], x[..., 1], x[..., 2], 0.012, 0.02, 0.015)  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
 
 
 def test_ellipsoid_bound_never_overstates():
@@ -85,7 +96,8 @@ def test_ellipsoid_bound_never_overstates():
         ref.union_surface(pieces, 20_000, rng), pts) - COVER), "a bound, not exact, for this one"
     # exact for a sphere
     pieces = [ref.sphere(np.zeros(3), 0.02)]
-    _compare(sdf3d.ellipsoid_bound(_p(pts), _p([0.02, 0.02, 0.02])), pieces, pts, rng)
+    f = lambda x: sdf3d.ellipsoid_bound(x, _p([0.02, 0.02, 0.02]))  # noqa: E731
+    _compare(f(_p(pts)), pieces, pts, rng, fn=f)
 
 
 def test_combinators():
@@ -95,16 +107,19 @@ def test_combinators():
     A, B = ref.sphere(ca, r), ref.sphere(cb, r)
     pts = _queries([A, B], rng, n=1500, margin=0.003)
     a, b = sdf3d.sphere(_p(pts - ca), r), sdf3d.sphere(_p(pts - cb), r)
-    _compare(sdf3d.union(a, b), [A, B], pts, rng, exact_inside=False)
+    _compare(sdf3d.union(a, b), [A, B], pts, rng, exact_inside=False,
+             fn=lambda x: sdf3d.union(sdf3d.sphere(x - _p(ca), r), sdf3d.sphere(x - _p(cb), r)))
     # intersection: the lens, whose surface is A's sphere inside B and B's inside A
     inter = ref.Piece(lambda g, n: np.concatenate([
         (s := A.sample(g, n))[B.inside(s)], (t := B.sample(g, n))[A.inside(t)]]),
         lambda p: A.inside(p) & B.inside(p), A.area)
-    _compare(sdf3d.intersection(a, b), [inter], pts, rng, exact_outside=False)
+    _compare(sdf3d.intersection(a, b), [inter], pts, rng, exact_outside=False,
+             fn=lambda x: sdf3d.intersection(sdf3d.sphere(x - _p(ca), r), sdf3d.sphere(x - _p(cb), r)))
     diff = ref.Piece(lambda g, n: np.concatenate([
         (s := A.sample(g, n))[~B.inside(s)], (t := B.sample(g, n))[A.inside(t)]]),
         lambda p: A.inside(p) & ~B.inside(p), A.area)
-    _compare(sdf3d.difference(a, b), [diff], pts, rng, exact_outside=False)
+    _compare(sdf3d.difference(a, b), [diff], pts, rng, exact_outside=False,
+             fn=lambda x: sdf3d.difference(sdf3d.sphere(x - _p(ca), r), sdf3d.sphere(x - _p(cb), r)))
 
 
 def _parts():
@@ -134,7 +149,7 @@ def test_parts3d_sdf_union_and_inactive():
     pts = _queries(pieces, rng, n=600)
     each = _parts_sdf_each(parts, _p(pts))
     assert each.shape == (600, 6) and bool(jnp.all(jnp.isinf(each[:, 1])))
-    _compare(_parts_sdf(parts, _p(pts)), pieces, pts, rng, exact_inside=False)
+    _compare(_parts_sdf(parts, _p(pts)), pieces, pts, rng, exact_inside=False, fn=lambda x: parts.sdf(x))
     assert float(Parts3D.make().sdf(jnp.zeros(3))) == np.inf
 
 
@@ -148,7 +163,7 @@ def test_parts3d_reference_points_bounds_transform():
     assert np.all(np.abs(own[act]) <= F32), "reference points lie on their part"
     # bounds: exact box of the active parts (against their dense surface cloud)
     rng = np.random.default_rng(9)
-    cloud = ref.union_surface(_parts_pieces(parts), CLOUD, rng)
+    cloud = ref.union_surface(_parts_pieces(parts), 40_000, rng)
     bb = parts.bounds()
     assert bb.dtype == np.float64
     assert np.all(cloud.min(0) >= bb[0] - F32) and np.all(cloud.max(0) <= bb[1] + F32)

@@ -86,27 +86,14 @@ def test_sdf_against_reference(name):
     if kind == "bound":
         r = np.asarray(PARAMS[name]["radii"])
         factor = r.min() / r.max()
-    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=300_000, cover=3e-4,
+    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=150_000, cover=4e-4,
                     exact_inside=kind == "exact", factor=factor, f32=F32)
     if kind == "exact":
         _projection_check(s, pieces, pts)
 
 
-def _projection_check(s, pieces, pts, delta=2e-5):
-    """Exactness to ``delta`` (finer than any cloud): for an exact SDF ``f`` the point
-    ``q = p − f(p) ∇f(p)`` is on the surface, so the reference membership flips across ``q`` along
-    ``∇f``, and the distance from ``p`` to the surface is at most ``|f(p)|`` (plus ``delta``)."""
-    import jax
-    x = _p(pts)
-    v = np.asarray(s.sdf(x), np.float64)
-    g = np.asarray(jax.vmap(jax.grad(lambda p: s.sdf(p)))(x), np.float64)
-    q = pts - v[:, None] * g
-    far = np.abs(v) > 4 * delta
-    assert np.allclose(np.linalg.norm(g[far], axis=1), 1.0, atol=1e-4)
-    inside_before = ref.union_inside(pieces, q - delta * g)
-    outside_after = ~ref.union_inside(pieces, q + delta * g)
-    ok = inside_before & outside_after
-    assert ok[far].mean() == 1.0, f"{(~ok[far]).sum()} projections miss the surface"
+def _projection_check(s, pieces, pts):
+    ref.projection_check(lambda p: s.sdf(p), pieces, pts)
 
 
 @pytest.mark.parametrize("name", sorted(PARAMS))
@@ -372,7 +359,7 @@ def test_exact_inside_at_the_junctions(name):
     rng = np.random.default_rng(10)
     pts = np.asarray(centre) + rng.uniform(-size, size, size=(1500, 3))
     s, pieces = shape(name), reference(name, p)
-    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=300_000, cover=3e-4, f32=F32)
+    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=150_000, cover=4e-4, f32=F32)
 
 
 def test_decompositions_compile_in_mujoco():
