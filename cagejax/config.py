@@ -96,16 +96,26 @@ def apply_overrides(data: dict, overrides: list[str], source: str) -> dict:
         except yaml.YAMLError:
             raise ConfigError(source, key, text, "the value is not valid YAML") from None
         parts = key.split(".")
+        if parts[0] == "sweep" and len(parts) > 2:    # a swept name may be a dotted path (rigid.3.box.center.0)
+            tail = parts[-1:] if parts[-1] in ("start", "stop", "num") else []
+            parts = ["sweep", ".".join(parts[1:len(parts) - len(tail)])] + tail
         node = data
-        for i, p in enumerate(parts[:-1]):
-            nxt = node.get(p) if isinstance(node, dict) else None
+        for i, p in enumerate(parts):
+            if isinstance(node, list):                # an entry of a list (a primitives hand's parts), by index
+                if not (p.isdigit() and int(p) < len(node)):
+                    raise ConfigError(source, ".".join(parts[:i + 1]), value,
+                                      f"{'.'.join(parts[:i])} is a list of {len(node)}: index it with 0 to {len(node) - 1}")
+                p = int(p)
+            if i == len(parts) - 1:
+                node[p] = value
+                break
+            nxt = node[p] if isinstance(node, list) else node.get(p)
             if nxt is None:
                 nxt = {}
                 node[p] = nxt
-            if not isinstance(nxt, dict):
+            if not isinstance(nxt, (dict, list)):
                 raise ConfigError(source, ".".join(parts[:i + 1]), nxt, "is not a mapping, cannot set a key inside it")
             node = nxt
-        node[parts[-1]] = value
     return data
 
 
