@@ -197,7 +197,8 @@ def verification_section(entry: dict) -> list[str]:
     statuses = ("held", "displaced", "escaped", "unstable")
     lines = ["## Physics verification", "",
              f"{conf['candidates']} configurations (candidates and negative controls) × every test and "
-             f"direction: {entry['environments']} simulations with the `{entry['backend']}` backend in "
+             f"direction: {entry['environments']} simulations with the `{entry['backend']}` backend"
+             f"{' (chosen by `verify.backend: auto`)' if entry.get('backend_requested') == 'auto' else ''} in "
              f"{entry['seconds']:.1f} s. Per simulation: *escaped* = the object's origin left the hand's "
              f"region; *held* = not escaped and, once the load stopped, its pose came back within the hold "
              f"tolerance; *displaced* = neither (still in the cage, not back in place); *unstable* = the "

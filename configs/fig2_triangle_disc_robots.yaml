@@ -13,4 +13,6 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  spread: {start: 0.270, stop: 0.330, num: 13}   # 5 mm steps around the documented spread
+  # 5 mm steps around the documented spread, then a few wider spreads: cage only (the foam no longer
+  # squeezes) and not caged (negative controls the physics must see escape)
+  spread: [0.270, 0.275, 0.280, 0.285, 0.290, 0.295, 0.300, 0.305, 0.310, 0.320, 0.340, 0.420, 0.440]

@@ -13,4 +13,4 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  spread: {start: 0.346, stop: 0.406, num: 13}   # 5 mm steps around the documented spread
+  spread: {start: 0.346, stop: 0.436, num: 19}   # 5 mm steps from interference past not_caged (negative controls)

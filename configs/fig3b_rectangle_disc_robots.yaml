@@ -15,4 +15,7 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  spread: {start: 0.300, stop: 0.360, num: 13}   # 5 mm steps around the documented spread
+  # 5 mm steps around the documented spread, then a few wider spreads: cage only (the foam no longer
+  # squeezes) and not caged (negative controls the physics must see escape)
+  spread: [0.300, 0.305, 0.310, 0.315, 0.320, 0.325, 0.330, 0.335, 0.340, 0.345, 0.350, 0.355, 0.360,
+           0.380, 0.480, 0.500]

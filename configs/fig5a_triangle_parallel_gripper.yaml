@@ -20,4 +20,4 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.037, stop: 0.049, num: 13}   # 1 mm steps around the documented width
+  width: {start: 0.037, stop: 0.057, num: 21}   # 1 mm steps from below the documented width to not_caged (negative controls)

@@ -20,4 +20,4 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.041, stop: 0.053, num: 13}   # 1 mm steps around the documented width
+  width: {start: 0.041, stop: 0.063, num: 23}   # 1 mm steps from below the documented width to not_caged (negative controls)

@@ -21,4 +21,4 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.036, stop: 0.048, num: 13}   # 1 mm steps around the documented width
+  width: {start: 0.036, stop: 0.056, num: 21}   # 1 mm steps from below the documented width to not_caged (negative controls)

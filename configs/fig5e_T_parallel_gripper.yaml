@@ -21,4 +21,4 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.039, stop: 0.051, num: 13}   # 1 mm steps around the documented width
+  width: {start: 0.039, stop: 0.063, num: 25}   # 1 mm steps from below the documented width to not_caged (negative controls)

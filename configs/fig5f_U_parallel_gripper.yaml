@@ -21,4 +21,7 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.040, stop: 0.052, num: 13}   # 1 mm steps around the documented width
+  # 1 mm steps around the documented width, then a few wider ones: cage only (the tips still cage
+  # it) and not caged (negative controls the physics must see escape)
+  width: [0.040, 0.041, 0.042, 0.043, 0.044, 0.045, 0.046, 0.047, 0.048, 0.049, 0.050, 0.051, 0.052,
+          0.054, 0.058, 0.060, 0.068, 0.070]
