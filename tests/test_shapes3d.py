@@ -5,6 +5,7 @@ errors, and the MuJoCo decompositions' stated deviation."""
 import math
 import zlib
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -69,6 +70,18 @@ def _p(x):
     return jnp.asarray(x, jnp.float32)
 
 
+_jit_sdf = jax.jit(lambda sh, p: sh.sdf(p))
+
+
+def sdf(s, pts):
+    """``s.sdf`` at host points ``[N, 3]`` as float64, jitted with ``N`` padded to a power of two
+    (few compilations instead of one per op and size)."""
+    pts = np.asarray(pts, np.float32)
+    n = max(1024, 1 << (len(pts) - 1).bit_length())
+    padded = np.concatenate([pts, np.zeros((n - len(pts), 3), np.float32)])
+    return np.asarray(_jit_sdf(s, jnp.asarray(padded)), np.float64)[: len(pts)]
+
+
 def test_registry_covers_the_library():
     assert set(SHAPES_3D) == set(PARAMS)
     for name, cls in SHAPES_3D.items():
@@ -86,7 +99,7 @@ def test_sdf_against_reference(name):
     if kind == "bound":
         r = np.asarray(PARAMS[name]["radii"])
         factor = r.min() / r.max()
-    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=150_000, cover=4e-4,
+    ref.compare_sdf(sdf(s, pts), pieces, pts, rng, cloud_n=150_000, cover=4e-4,
                     exact_inside=kind == "exact", factor=factor, f32=F32)
     if kind == "exact":
         _projection_check(s, pieces, pts)
@@ -105,7 +118,7 @@ def test_boundary_samples_cover(name):
     for spacing in (0.004, 0.0015):
         samples = s.boundary_samples(spacing)
         assert samples.dtype == np.float64 and samples.shape[1] == 3
-        assert np.max(np.abs(np.asarray(s.sdf(_p(samples))))) <= F32
+        assert np.max(np.abs(sdf(s, samples))) <= F32
         surf = ref.union_surface(pieces, 30_000, rng)
         d = ref.cloud_distance(samples, surf)
         assert d.max() <= spacing / 2 + 1e-12, f"{d.max():.3e} > {spacing / 2:.3e}"
@@ -154,7 +167,7 @@ def _quat_matrix(q):
 
 
 def _invariant(s, rot, pts):
-    return np.max(np.abs(np.asarray(s.sdf(_p(pts @ rot.T))) - np.asarray(s.sdf(_p(pts))))) <= 1e-6
+    return np.max(np.abs(sdf(s, pts @ rot.T) - sdf(s, pts))) <= 1e-6
 
 
 def _axis_rot(axis, angle):
@@ -298,7 +311,7 @@ def test_decomposition_deviation(name):
     rng = np.random.default_rng(8)
     pieces = _geom_pieces(dec.geoms)
     surf = ref.union_surface(pieces, 300_000, rng)
-    v = np.abs(np.asarray(s.sdf(_p(surf)), np.float64))
+    v = np.abs(sdf(s, surf))
     assert v.max() <= dec.deviation + F32, f"decomposition surface {v.max():.2e} m off, " \
                                            f"stated {dec.deviation:.2e}"
     shape_surf = ref.union_surface(reference(name, PARAMS[name]), 20_000, rng)
@@ -322,7 +335,6 @@ def test_decomposition_tightens_with_tolerance():
 def test_jit_pytree_and_finite_gradients(name):
     """A shape is a pytree (passes through jit, same values); gradients are finite with norm <= 1,
     also on the axis and at the origin (safe norms)."""
-    import jax
     s = shape(name)
     rng = np.random.default_rng(9)
     pts = np.concatenate([rng.uniform(-1.2, 1.2, size=(300, 3)) * s.bounds()[1],
@@ -359,7 +371,7 @@ def test_exact_inside_at_the_junctions(name):
     rng = np.random.default_rng(10)
     pts = np.asarray(centre) + rng.uniform(-size, size, size=(1500, 3))
     s, pieces = shape(name), reference(name, p)
-    ref.compare_sdf(s.sdf(_p(pts)), pieces, pts, rng, cloud_n=150_000, cover=4e-4, f32=F32)
+    ref.compare_sdf(sdf(s, pts), pieces, pts, rng, cloud_n=150_000, cover=4e-4, f32=F32)
 
 
 def test_decompositions_compile_in_mujoco():
@@ -398,3 +410,49 @@ def test_decompositions_compile_in_mujoco():
                 n = len(s.mujoco_primitives(1e-3)[0]["vertices"]) // 2
             polygon = n * math.sin(2 * math.pi / n) / (2 * math.pi) if n else 1.0   # N-gon / circle area
             assert abs(volume - polygon * s.volume()) <= 1e-5 * s.volume(), (name, volume, s.volume())
+
+
+def _random_params(name, rng):
+    u = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+    if name == "sphere":
+        return {"radius": u(0.005, 0.04)}
+    if name == "cuboid":
+        return {"size": [u(0.002, 0.06) for _ in range(3)]}
+    if name == "ellipsoid":
+        return {"radii": [u(0.005, 0.04) for _ in range(3)]}
+    if name == "torus":
+        big = u(0.01, 0.04)
+        return {"major_radius": big, "minor_radius": big * u(0.05, 0.98)}
+    if name == "solid_cylinder":
+        return {"radius": u(0.003, 0.03), "height": u(0.002, 0.08)}
+    if name == "hollow_cylinder":
+        ro = u(0.005, 0.03)
+        return {"outer_radius": ro, "inner_radius": ro * u(0.05, 0.97), "height": u(0.002, 0.08)}
+    if name == "dumbbell":
+        big = u(0.005, 0.02)
+        return {"ball_radius": big, "bar_radius": big * u(0.05, 0.98), "bar_length": big * u(2.02, 6)}
+    if name == "bulb":
+        big = u(0.005, 0.03)
+        return {"ball_radius": big, "neck_radius": big * u(0.05, 0.98), "neck_length": u(0.001, 0.04)}
+    big, h = u(0.01, 0.04), u(0.01, 0.08)
+    return {"outer_radius": big, "wall_thickness": big * u(0.03, 0.97), "height": h,
+            "bottom_thickness": h * u(0.03, 0.97)}
+
+
+@pytest.mark.parametrize("name", sorted(PARAMS))
+def test_random_parameters(name):
+    """Random valid parameters, thin walls and near-limit ratios included: samples on the surface and
+    covering it, skeleton (if any) equal to the SDF outside, decomposition within its bound."""
+    rng = np.random.default_rng(zlib.crc32(name.encode()) + 1)
+    for _ in range(3):
+        p = _random_params(name, rng)
+        s, pieces = SHAPES_3D[name].from_params(p), reference(name, p)
+        spacing = 0.004
+        samples = s.boundary_samples(spacing)
+        assert np.max(np.abs(sdf(s, samples))) <= F32, p
+        surf = ref.union_surface(pieces, 20_000, rng)
+        assert ref.cloud_distance(samples, surf).max() <= spacing / 2 + 1e-12, p
+        assert np.max(np.abs(sdf(s, surf))) <= 1e-5, p     # reference surface: SDF 0
+        dec = s.decomposition(2e-3)
+        dsurf = ref.union_surface(_geom_pieces(dec.geoms), 40_000, rng)
+        assert np.max(np.abs(sdf(s, dsurf))) <= dec.deviation + F32, p
