@@ -13,7 +13,8 @@ Rows, in metres, hand frame (float32):
 - ``capsules[Nc, 7]``: from (3), to (3), radius (a ball swept along the segment);
 - ``cylinders[Ny, 7]``: from (3), to (3), radius (solid, flat caps through ``from`` and ``to``);
 - ``tori[Nt, 8]``: centre (3), axis (3, unit), major radius, minor radius (a ball of the minor radius
-  swept along the circle of the major radius about the axis).
+  swept along the circle of the major radius about the axis; its SDF is exact for minor <= major, and
+  for a self-intersecting torus, minor > major, exact outside and a bound inside).
 
 The methods take one hand's parts (rows ``[N, k]``, no leading batch axes; ``vmap`` over hands).
 

@@ -170,12 +170,15 @@ def cylinder_xyz(x, y, z, a, b, radius):
 
 def torus_z_xyz(x, y, z, major_radius, minor_radius):
     """Exact SDF of the solid torus about the z axis: points within ``minor_radius`` of the circle of
-    ``major_radius`` in the plane z = 0 (a ball swept along that circle)."""
+    ``major_radius`` in the plane z = 0 (a ball swept along that circle). ``|(ρ − R, z)|`` is the
+    distance to the circle, so the value is exact outside; inside it is exact when
+    ``minor_radius <= major_radius`` (the normal discs of the circle do not reach the axis) and a
+    bound for a self-intersecting torus."""
     return norm2(norm2(x, y) - major_radius, z) - minor_radius
 
 
 def torus_xyz(x, y, z, center, axis, major_radius, minor_radius):
-    """Exact SDF of the solid torus with ``center[3]`` and unit ``axis[3]``."""
+    """SDF of the solid torus with ``center[3]`` and unit ``axis[3]`` (exact as :func:`torus_z_xyz`)."""
     t, rho = _axial_radial(x, y, z, center, axis)
     return norm2(rho - major_radius, t) - minor_radius
 
