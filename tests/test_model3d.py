@@ -324,3 +324,22 @@ def test_soft_pad_sinks_by_the_foam_model():
             assert d.ncon == points
             acc.append(d.qacc[info["qvel_object"][2]])
         assert acc[0] < 0 < acc[1], acc
+
+
+def test_the_mocap_base_carries_the_whole_hand():
+    """Moving and turning the mocap base moves every hand body rigidly (the protocol's "gripper moved
+    at random"); the object is not attached."""
+    hand = HANDS_3D["u_gripper"].from_params({"width": 0.06})
+    xml, info = build_model_3d(SHAPES_3D["sphere"].from_params({"radius": 0.01}), hand, [0, 0, -0.05], [1, 0, 0, 0])
+    m, d = _load(xml)
+    before = d.xpos.copy()
+    shift, quat = np.array([0.01, -0.02, 0.03]), np.array([math.cos(0.3), 0, 0, math.sin(0.3)])
+    d.mocap_pos[0], d.mocap_quat[0] = shift, quat
+    mujoco.mj_forward(m, d)
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, quat)
+    for name in ("hand", "finger_right", "finger_left"):
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+        np.testing.assert_allclose(d.xpos[b], rot.reshape(3, 3) @ before[b] + shift, atol=1e-12)
+    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
+    np.testing.assert_allclose(d.xpos[obj], before[obj], atol=1e-12)

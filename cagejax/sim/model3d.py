@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import jax
 import numpy as np
 
 from ..shapes3d.base import DEFAULT_DEVIATION, polygon_count, sagitta
@@ -71,6 +72,10 @@ _KINDS = ("boxes", "spheres", "capsules", "cylinders", "tori")
 _SINGULAR = {"boxes": "box", "spheres": "sphere", "capsules": "capsule", "cylinders": "cylinder", "tori": "torus"}
 _FLAG = {"boxes": "box_active", "spheres": "sphere_active", "capsules": "capsule_active",
          "cylinders": "cylinder_active", "tori": "torus_active"}
+
+
+_SDF = jax.jit(lambda obj, p: obj.sdf(p))                 # one compile per structure, not per op
+_SDF_EACH = jax.jit(lambda parts, p: parts.sdf_each(p))
 
 
 def _num(*v) -> str:
@@ -241,7 +246,7 @@ def soft_thickness(rigid, soft, samples: int = 12) -> dict:
     owner = np.repeat(np.arange(len(parts)), samples ** 3)
 
     def sdf(x):                                   # x[..., M, 3] -> each point's own part's SDF
-        v = np.asarray(soft.sdf_each(jnp.asarray(x, jnp.float32)), np.float64)
+        v = np.asarray(_SDF_EACH(soft, jnp.asarray(x, jnp.float32)), np.float64)
         return np.take_along_axis(v, np.broadcast_to(col, x.shape[:-1])[..., None], -1)[..., 0]
 
     h = 1e-5
@@ -253,7 +258,7 @@ def soft_thickness(rigid, soft, samples: int = 12) -> dict:
         grad /= np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
         q = q - v[0][:, None] * grad
     on = np.abs(sdf(q)) < 1e-5
-    d = np.asarray(rigid.sdf(jnp.asarray(q, jnp.float32)), np.float64)
+    d = np.asarray(_SDF(rigid, jnp.asarray(q, jnp.float32)), np.float64)
     out = {}
     for n, (kind, i, _) in enumerate(parts):
         free = d[on & (owner == n) & (d > 0)]
@@ -274,7 +279,7 @@ def mass_properties_3d(shape, density: float, n: int = 64) -> dict:
     step = (hi - lo) / n
     axes = [lo[d] + (np.arange(n) + 0.5) * step[d] for d in range(3)]
     p = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    inside = np.asarray(shape.sdf(jnp.asarray(p, jnp.float32))) < 0
+    inside = np.asarray(_SDF(shape, jnp.asarray(p, jnp.float32))) < 0
     q = p[inside]
     cell = float(np.prod(step))
     volume = float(shape.volume())
