@@ -413,3 +413,33 @@ def test_verify_a_sweep_directory_and_run_with_verification(tmp_path, monkeypatc
     assert cli.main(["run", str(good), "--out", str(tmp_path / "run2"), "--quiet"]) == 0
     report = (tmp_path / "run2" / "report.md").read_text()
     assert "## Physics verification" in report and "(verification.png)" in report
+
+
+def test_parse_sweep_takes_the_hands_sweepable_paths_and_units():
+    """The names a sweep may take are the hand's sweepable paths (every scalar parameter of a named
+    family, every number of a primitives hand's lists by its dotted path) and the pose offsets; each
+    axis carries its unit."""
+    from cagejax.hands import HANDS
+    from cagejax.spec import ParamError
+    from cagejax.sweep import parse_sweep
+    gripper = HANDS["parallel_gripper"].from_params({"width": 0.05})
+    robots = HANDS["disc_robots"].from_params({"spread": 0.3})
+    assert gripper.sweepable_paths() == list(HANDS["parallel_gripper"].PARAMS)
+    assert "count" not in robots.sweepable_paths() and "phase" in robots.sweepable_paths()
+    spec = parse_sweep({"phase": [0.0, 0.1], "spread": [0.3], "pose_theta": [0.2]}, robots)
+    assert spec.units == ("rad", "m", "rad")
+    # a family (class) allows what every hand of it has: the same as an instance of a named family
+    assert parse_sweep({"width": [0.05]}, type(gripper)) == parse_sweep({"width": [0.05]}, gripper)
+    hand = HANDS["primitives"].from_params({
+        "rigid": [{"box": {"center": [0.0, 0.0], "half_size": [0.01, 0.02], "angle": 0.0}}],
+        "soft": [{"capsule": {"from": [0.0, 0.0], "to": [0.0, 0.01], "radius": 0.002}}]})
+    spec = parse_sweep({"rigid.0.box.center.1": [0.0, 0.001], "rigid.0.box.angle": [0.0],
+                        "soft.0.capsule.radius": {"start": 0.001, "stop": 0.003, "num": 3}}, hand)
+    assert spec.names == ("rigid.0.box.center.1", "rigid.0.box.angle", "soft.0.capsule.radius")
+    assert spec.units == ("m", "rad", "m") and spec.values[2] == (0.001, 0.002, 0.003)
+    with pytest.raises(ParamError) as e:
+        parse_sweep({"rigid": [0.0]}, hand)                    # a list, not a number
+    assert e.value.key == "sweep.rigid" and "rigid.0.box.half_size.1" in e.value.allowed
+    with pytest.raises(ParamError) as e:                       # the class knows no lists: pose offsets only
+        parse_sweep({"rigid.0.box.center.1": [0.0]}, type(hand))
+    assert e.value.allowed.endswith("allowed: pose_x, pose_y, pose_theta")
