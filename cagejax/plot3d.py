@@ -29,7 +29,11 @@ _FLAG = {"boxes": "box_active", "spheres": "sphere_active", "capsules": "capsule
 
 def quat_matrix(q) -> np.ndarray:
     """Rotation matrix of a quaternion ``[w, x, y, z]`` (normalised here)."""
-    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
+    q = np.asarray(q, np.float64)
+    n = float(np.linalg.norm(q))
+    if q.shape != (4,) or not n > 0:
+        raise ValueError(f"a quaternion must be 4 numbers, not all zero: {q.tolist()}")
+    w, x, y, z = q / n
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])

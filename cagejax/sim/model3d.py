@@ -8,8 +8,8 @@ World frame = hand frame at the start. Gravity ``spec.gravity`` along ``gravity_
   capsules, boxes, convex meshes) with its stated maximal deviation (``info["deviation"]``). Its mass is
   ``spec.density`` × the shape's exact volume and its centre of mass and inertia are integrated over the
   shape's SDF on a grid, then scaled to that mass: MuJoCo's own inertia from geoms counts every overlap
-  of the pieces twice (the torus's capsule polygon is about 40 % heavier than the torus), so the body
-  gets an explicit ``<inertial>``.
+  of the pieces twice (the capsule polygon of a torus 3 cm × 8 mm is 1.74 times as heavy as the torus,
+  the dumbbell's bar through its balls 1.09), so the body gets an explicit ``<inertial>``.
 - **Hand**: the hand base is a mocap body ``hand`` at the origin (a protocol moves the whole hand by
   ``data.mocap_pos`` / ``data.mocap_quat``). Parts that the family does not move stay in it (the
   palms, the finger hand's first links, the U gripper's straight side fingers, every part of a
@@ -392,7 +392,9 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
     if pos.shape != (3,) or not np.all(np.isfinite(pos)):
         raise ParamError("pose.pos", np.asarray(pose_pos).tolist(), "must be 3 finite coordinates in metres")
     quat = _unit_quat(pose_quat)
-    gdir = np.asarray(gravity_direction, np.float64)
+    gdir = np.asarray(gravity_direction, np.float64).ravel()
+    if gdir.shape != (3,) or not np.all(np.isfinite(gdir)) or np.linalg.norm(gdir) == 0:
+        raise ValueError(f"gravity_direction must be a non-zero 3-vector, got {gravity_direction!r}")
     gdir = gdir / np.linalg.norm(gdir)
 
     dec = shape.decomposition(max_deviation)
