@@ -133,14 +133,20 @@ def test_boundary_samples_cover_fails_when_too_sparse():
 
 @pytest.mark.parametrize("name", ["sphere", "torus", "dumbbell"])
 def test_skeleton_is_the_shape(name):
+    """The skeleton's union is the shape: the same distance outside, the same points inside; shapes
+    without one return None."""
     s = shape(name)
     sk = s.skeleton()
     rng = np.random.default_rng(3)
-    pts = _p(rng.uniform(-1.3, 1.3, size=(3000, 3)) * s.bounds()[1])
-    a, b = np.asarray(s.sdf(pts)), np.asarray(sk.sdf(pts))
+    pts = rng.uniform(-1.3, 1.3, size=(3000, 3)) * s.bounds()[1]
+    a = sdf(s, pts)
+    b = np.asarray(jax.jit(lambda parts, p: parts.sdf(p))(sk, _p(pts)), np.float64)
     np.testing.assert_allclose(np.maximum(a, 0), np.maximum(b, 0), atol=F32)  # same distance outside
-    assert np.array_equal(a < -F32, b < -F32) or np.all(np.abs(a[(a < 0) != (b < 0)]) <= F32)
+    clear = np.abs(a) > F32
+    assert np.array_equal(a[clear] < 0, b[clear] < 0)                        # same inside
     assert (a < 0).sum() > 100
+    assert all(SHAPES_3D[n].from_params(PARAMS[n]).skeleton() is None
+               for n in PARAMS if n not in ("sphere", "torus", "dumbbell"))
 
 
 @pytest.mark.parametrize("name", sorted(PARAMS))
