@@ -7,6 +7,7 @@ import math
 
 import jax.numpy as jnp
 import matplotlib
+import matplotlib.image
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
@@ -119,7 +120,8 @@ def test_png_of_a_finger_hand_and_a_u_gripper(tmp_path):
     a1 = fig.add_subplot(1, 2, 1, projection="3d")
     a2 = fig.add_subplot(1, 2, 2, projection="3d")
     draw_scene_3d(SHAPES_3D["cuboid"].from_params({"size": [0.03, 0.03, 0.04]}),
-                  HANDS_3D["finger_hand"].from_params({"theta1": 0.6, "theta2": 0.9}), [0, 0, 0.03], [1, 0, 0, 0], ax=a1)
+                  HANDS_3D["finger_hand"].from_params({"theta1": 0.6, "theta2": 0.9}), [0, 0, 0.03], [1, 0, 0, 0],
+                  ax=a1)
     draw_scene_3d(SHAPES_3D["dumbbell"].from_params({"ball_radius": 0.015, "bar_radius": 0.005, "bar_length": 0.06}),
                   HANDS_3D["u_gripper"].from_params({"width": 0.06}), [0, 0, -0.08],
                   [math.cos(math.pi / 4), math.sin(math.pi / 4), 0, 0], ax=a2)
