@@ -1,5 +1,7 @@
 """3D SDF primitives, combinators and the hand-part container against brute-force references: dense
-random clouds on each surface (k-d tree distances), analytic membership for the sign."""
+random clouds on each surface (k-d tree distances: the sign, never overstating, exactness to the
+clouds' covering radius), the projection ``p − f ∇f`` onto the reference surface (exactness to
+2e-5 m), analytic membership for the sign."""
 
 import jax
 import jax.numpy as jnp
