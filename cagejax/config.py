@@ -103,8 +103,8 @@ def apply_overrides(data: dict, overrides: list[str], source: str) -> dict:
         for i, p in enumerate(parts):
             if isinstance(node, list):                # an entry of a list (a primitives hand's parts), by index
                 if not (p.isdigit() and int(p) < len(node)):
-                    raise ConfigError(source, ".".join(parts[:i + 1]), value,
-                                      f"{'.'.join(parts[:i])} is a list of {len(node)}: index it with 0 to {len(node) - 1}")
+                    raise ConfigError(source, ".".join(parts[:i + 1]), value, f"{'.'.join(parts[:i])} is a list "
+                                      f"of {len(node)}: index it with 0 to {len(node) - 1}")
                 p = int(p)
             if i == len(parts) - 1:
                 node[p] = value

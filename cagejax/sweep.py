@@ -1,8 +1,11 @@
 """Parameter sweeps: where in hand-parameter space is the object grasped?
 
-A config's ``sweep:`` key names hand parameters (and optionally offsets of the object pose,
-``pose_x``, ``pose_y`` in m, ``pose_theta`` in rad) with a range ``{start, stop, num}`` (inclusive, like
-``numpy.linspace``) or a list of values. Their cartesian product, in C order over the axes as written,
+A config's ``sweep:`` key names hand parameters as they are written under ``hand.params`` (``width``;
+for a ``primitives`` hand the dotted path of one number inside its lists, ``rigid.3.box.half_size.0``:
+the hand's :meth:`~cagejax.hands.base.Hand.sweepable_paths`), and optionally offsets of the object
+pose (``pose_x``, ``pose_y`` in m, ``pose_theta`` in rad), with a range ``{start, stop, num}``
+(inclusive, like ``numpy.linspace``) or a list of values. Their cartesian product, in C order over
+the axes as written,
 is checked in fixed-size chunks with :func:`cagejax.caging.check_many` (one shared grid and the same
 jitted shapes for every chunk; a chunk with fewer points is padded by repeating its last point, whose
 results are dropped), two chunks at a time (:func:`_in_order`). A chunk is a rectangular block of the

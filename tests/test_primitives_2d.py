@@ -169,3 +169,22 @@ def load_scene_from(params):
     from cagejax.config import scene_from_dict
     return scene_from_dict({"object": {"shape": "disc", "params": {"radius": R}, "pose": [0.0, H / 2, 0.0]},
                             "hand": {"type": "primitives", "params": params}, "grid": GRID})
+
+
+def test_verify_runs_on_a_primitives_sweep(tmp_path, monkeypatch, capsys):
+    """``cagejax verify`` builds and simulates the fixed hand: the grasp (pressed sideways into a pad)
+    is held, and every environment has an outcome."""
+    pytest.importorskip("mujoco")
+    import csv
+    monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
+    path = write_config(tmp_path, sweep={SWEPT: [round(THRESHOLD - 0.005, 6), 0.014]})
+    data = yaml.safe_load(open(path))
+    data["verify"] = {"tests": ["drop"], "directions": 2}       # gravity along +x and -x: into the pads
+    open(path, "w").write(yaml.safe_dump(data, sort_keys=False))
+    out = str(tmp_path / "run")
+    assert cli.main(["sweep", path, "--out", out, "--quiet"]) == 0
+    assert cli.main(["verify", out, "--backend", "mujoco", "--quiet"]) == 0
+    rows = list(csv.DictReader(open(os.path.join(out, "verification.csv"))))
+    grasp = [r for r in rows if r["verdict"] == "grasp"]
+    assert len(grasp) == 2 and all(r[SWEPT] == "0.014" and r["status"] == "held" for r in grasp)
+    assert {r["status"] for r in rows} <= {"held", "displaced", "escaped", "unstable"}

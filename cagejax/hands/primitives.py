@@ -344,15 +344,15 @@ class Primitives(PrimitiveHand, Hand):
         for k in np.nonzero(active)[0]:
             if k < len(boxes):
                 cx, cy, hx, hy = boxes[k]
-                corners = np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])
+                corners = np.array([[cx - hx, cy - hy], [cx + hx, cy - hy],
+                                    [cx + hx, cy + hy], [cx - hx, cy + hy]])
                 pts = sampling.polyline(corners, 4 * (hx + hy) / samples_per_part)
                 own = 2 * min(hx, hy)
             else:
                 cx, cy, r = discs[k - len(boxes)]
                 pts = sampling.ellipse(r, r, 2 * math.pi * r / samples_per_part) + np.array([cx, cy])
                 own = 2 * r
-            d = np.asarray(rigid.sdf(jnp.asarray(pts, jnp.float32)), np.float64) if rigid.count else \
-                np.full(len(pts), np.inf)
+            d = np.asarray(rigid.sdf(jnp.asarray(pts, jnp.float32)), np.float64)   # +inf without rigid parts
             free = d[d > 0]
             out[k] = min(float(free.max()), own) if len(free) else 0.0
         return out
@@ -379,5 +379,6 @@ class Primitives(PrimitiveHand, Hand):
                     continue
                 row = boxes[k] if k < len(boxes) else discs[k - len(boxes)]
                 parts.append(tuple(_shortest(x) for x in row) + (soft,))
-        return {"anchors": [{"name": "base", "pos": (0.0, 0.0), "open": (0.0, 0.0), "mass": 0.2, "parts": parts}],
+        base = {"name": "base", "pos": (0.0, 0.0), "open": (0.0, 0.0), "mass": 0.2, "parts": parts}
+        return {"anchors": [base],
                 "fingers": [], "soft_thickness": float(thick.max()) if len(thick) else 0.0, "floor": False}
