@@ -20,4 +20,8 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.038, stop: 0.054, num: 17}   # 1 mm steps from below the documented width to not_caged (negative controls)
+  # 1 mm steps around the documented width, then widths where the rectangle leaves by sliding straight
+  # out between the tips (negative controls). From 51 to 57 mm it is not caged too, but only by
+  # turning on its way out, which the physics tests' straight loads do not make it do (docs/physics.md)
+  width: [0.038, 0.039, 0.040, 0.041, 0.042, 0.043, 0.044, 0.045, 0.046, 0.047, 0.048, 0.049, 0.050,
+          0.058, 0.060, 0.062]

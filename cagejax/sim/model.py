@@ -210,9 +210,10 @@ def build_model(scene: Scene, spec: VerifySpec = VerifySpec()) -> tuple[str, dic
     object's origin must stay in), ``soft_thickness`` (m, the hand's pads / foam; 0 without),
     ``circumradius`` (m, the object's), ``hold_tolerance`` (``(m, rad)``, see
     :meth:`VerifySpec.hold_tolerance`), ``soft_time_constant`` (s, ``pad_damping / pad_stiffness``;
-    0 without soft geoms), ``recovery_time`` (s, :meth:`VerifySpec.recovery`), ``floor`` (bool), ``family``, ``thickness``, ``pad_stiffness``
-    (N/m per face contact) and ``pad_damping`` (N·s/m) of the foam model, ``pad_solref`` (soft geom
-    name → the direct-form ``(S, D)`` written as ``solref="−S −D"``).
+    0 without soft geoms), ``recovery_time`` (s, :meth:`VerifySpec.recovery`), ``floor`` (bool),
+    ``family``, ``thickness``, ``pad_stiffness`` (N/m per face contact) and ``pad_damping`` (N·s/m)
+    of the foam model, ``pad_solref`` (soft geom name → the direct-form ``(S, D)`` written as
+    ``solref="−S −D"``).
     """
     if len(scene.pose) != 3:
         raise ValueError("build_model handles 2D scenes (pose [x, y, θ])")
