@@ -11,6 +11,11 @@ Layout of ``DIR``::
     done/           one marker per finished chunk, created after its data (atomic rename)
     summary.json    written (atomically) when the sweep is complete
 
+A dim is named as the config's ``sweep:`` key names the parameter: ``width``, or for a
+``primitives`` hand a dotted path such as ``rigid.3.box.half_size.0`` (zarr and xarray take such
+names as they are; read them by item, ``ds["rigid.3.box.half_size.0"]``, ``ds.sel({name: value})``,
+not as attributes).
+
 ``xarray.open_zarr(DIR + "/results.zarr")`` opens it with plain xarray (no cagejax needed);
 :func:`open_dataset` (``cagejax.load``) is the same with a check that ``DIR`` is a results directory
 of this layout.
