@@ -47,7 +47,7 @@ import time
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import breadth_first_order, connected_components, dijkstra, minimum_spanning_tree
 
 from . import clearance as _cl
 
@@ -243,7 +243,7 @@ class _Tree:
         within the root cell ``root[Q]``: pairs ``(query, leaf)``."""
         q = np.arange(len(root))
         node = np.asarray(root, np.int64)
-        found_q, found_c = [], []
+        found_q, found_c = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
         while len(q):
             isleaf = self.child[node] < 0
             found_q.append(q[isleaf])
@@ -334,8 +334,8 @@ def _reached(n, src, dst, nodes, seeds) -> np.ndarray:
 
 
 class _Graph:
-    """The face-adjacency graph on the cells of a mask (local indices ``0 … m-1``): connectivity,
-    bottlenecks, hop distances and shortest paths, all through ``scipy.sparse.csgraph``."""
+    """The face-adjacency graph on the cells of a mask (local indices ``0 … m-1``, each edge once):
+    connectivity, bottlenecks, hop distances and shortest paths, all through ``scipy.sparse.csgraph``."""
 
     def __init__(self, n: int, src: np.ndarray, dst: np.ndarray, nodes: np.ndarray):
         self.ids = np.flatnonzero(nodes)
@@ -343,12 +343,15 @@ class _Graph:
         local = np.full(n, -1, np.int64)
         local[self.ids] = np.arange(self.m)
         keep = nodes[src] & nodes[dst]
-        self.a, self.b = local[src[keep]], local[dst[keep]]
+        a, b = local[src[keep]], local[dst[keep]]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        key = np.unique(lo[lo != hi] * max(self.m, 1) + hi[lo != hi])
+        self.a, self.b = key // max(self.m, 1), key % max(self.m, 1)
         self.local = local
 
-    def _csr(self, mask, weight=None):
+    def _csr(self, mask):
         keep = mask[self.a] & mask[self.b]
-        w = np.ones(keep.sum(), np.float64) if weight is None else weight
+        w = np.ones(int(keep.sum()), np.int8)
         return coo_matrix((w, (self.a[keep], self.b[keep])), shape=(self.m, self.m)).tocsr()
 
     def reached(self, mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -362,20 +365,34 @@ class _Graph:
 
     def bottleneck(self, mask, value, seeds, goals) -> float:
         """Max over paths inside ``mask`` from a seed to a goal of the least ``value`` on the path
-        (-inf if none; +inf through infinite values only): a binary search over the values."""
-        if not self.reached(mask, seeds)[goals].any():
+        (-inf if none). Exact, in one pass: such a widest path runs along a maximum spanning tree of
+        the graph weighted by ``min(value)`` of each edge's ends, with a source joined to the seeds
+        and a sink joined to the goals; its value is the least node value on the tree path."""
+        mask = mask & ~np.isnan(value) & (value > -np.inf)
+        seeds = seeds[mask[seeds]]
+        goals = np.flatnonzero(goals & mask)
+        if not len(seeds) or not len(goals):
             return -math.inf
-        cand = np.unique(value[mask & np.isfinite(value)])
-        lo, hi = -1, len(cand) - 1        # largest i with a path through value >= cand[i]
-        while lo < hi:
-            mid = (lo + hi + 1) // 2
-            if self.reached(mask & (value >= cand[mid]), seeds)[goals].any():
-                lo = mid
-            else:
-                hi = mid - 1
-        if len(cand) and self.reached(mask & (value > cand[-1]), seeds)[goals].any():
-            return math.inf
-        return float(cand[lo]) if lo >= 0 else -math.inf
+        fin = value[mask & np.isfinite(value)]
+        top = float(fin.max()) + 1.0 if len(fin) else 1.0
+        v = np.minimum(value, top)
+        keep = mask[self.a] & mask[self.b]
+        a, b = self.a[keep], self.b[keep]
+        src_node, sink = self.m, self.m + 1
+        rows = np.concatenate([a, np.full(len(seeds), src_node), np.full(len(goals), sink)])
+        cols = np.concatenate([b, seeds, goals])
+        w = np.concatenate([np.minimum(v[a], v[b]), v[seeds], v[goals]])
+        cost = (top - w) + 1.0                  # > 0, decreasing in w: least cost = widest tree
+        tree = minimum_spanning_tree(coo_matrix((cost, (rows, cols)), shape=(self.m + 2, self.m + 2)).tocsr())
+        _, pred = breadth_first_order(tree, src_node, directed=False, return_predecessors=True)
+        if pred[sink] < 0:
+            return -math.inf
+        nodes = []
+        cur = int(pred[sink])
+        while cur != src_node:
+            nodes.append(cur)
+            cur = int(pred[cur])
+        return float(np.min(value[np.array(nodes)]))
 
     def hops(self, mask, seeds) -> np.ndarray:
         """Hop distance inside ``mask`` from the nearest seed (inf where not reached)."""
@@ -411,13 +428,16 @@ class SparseSettings:
     """``tolerance`` (m): a condition still open when its certified interval around the threshold is
     narrower than this stops being refined. ``extra_levels``: levels per axis allowed beyond the
     dense engine's finest (``coarse_levels + max_refinements`` halvings of the root cells).
-    ``spacing_steps``: how many times the boundary sample spacing may be halved. ``max_cells``:
+    ``spacing_steps``: how many times the boundary sample spacing may be halved. ``burst``: how many
+    times a cell chosen for refinement is refined again (its children still boundary, and so on)
+    before the flood is redone. ``max_cells``:
     evaluated cells; ``max_seconds``: wall time (both caps give ``unknown`` with the reason)."""
     tolerance: float = 1e-4
     extra_levels: int = 3
     spacing_steps: int = 4
     max_cells: int = 2_000_000
-    max_seconds: float = 300.0
+    max_seconds: float = 120.0
+    burst: int = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -521,6 +541,40 @@ class _Engine:
         self.cells += len(ids)
         self.kernel_s += time.perf_counter() - t0
 
+    def refine(self, ids: np.ndarray, soft: bool) -> bool:
+        """Refine cells ``ids``, each along the terms that dominate its uncertainty
+        (:meth:`PlanarCells.split_choice`), evaluate the new cells, and repeat on those still
+        boundary (rigid, or also rigid ∪ soft with ``soft``), ``settings.burst`` passes in all. False
+        if none of ``ids`` could be refined (finest level and spacing)."""
+        t = self.tree
+        d = self.space.ndim
+        steps = self.settings.spacing_steps
+        spacing = self.geom0.spacing / (1 << np.arange(steps + 1))
+        for k in range(self.settings.burst):
+            if not len(ids):
+                break
+            choice = self.space.split_choice(t.level[ids], 0.5 * spacing[t.step[ids]], t.step[ids] >= steps)
+            act = choice.any(1)
+            if not act.any():
+                return k > 0
+            ids, choice = ids[act], choice[act]
+            finer = choice[:, d]
+            t.step[ids[finer]] += 1
+            splits = choice[:, :d].any(1)
+            new = t.split(ids[splits], choice[splits, :d])
+            redo = ids[finer & ~splits]
+            t.evaluated[redo] = False
+            t.queried[redo] = False
+            self._mark_distant(new)
+            touched = np.concatenate([new[~t.distant[new]], redo])
+            self.evaluate(touched)
+            b = t.bounds[touched]
+            open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
+            if soft:
+                open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
+            ids = touched[open_]
+        return True
+
     def add_edges(self, ids: np.ndarray) -> None:
         ids = ids[~self.tree.queried[ids]]
         if not len(ids):
@@ -574,12 +628,18 @@ def _interval_width(b) -> float:
     return b[1] - b[0]
 
 
-def _local_focus(g: _Graph, kov, b, seeds, far) -> np.ndarray:
-    """Where refining helps first while ``K⁺`` leaks out (local mask): the cells of ``K⁺`` no farther
-    from ``q_obj``, in face hops through ``K⁺``, than its nearest distant cell (the cage and its
-    mouths, not the hand's outer surfaces), and a tube (the path and its face neighbours) around the
-    best candidate escape: a fewest-hop path through the cells whose nominal clearance is at least
-    the nominal bottleneck."""
+def _local_focus(g: _Graph, kov, b, seeds, far) -> tuple[np.ndarray, np.ndarray]:
+    """Where refining helps first while ``K⁺`` leaks out: two local masks, the likelier first.
+
+    - the *tube* around the best candidate escape (a fewest-hop path through the cells whose nominal
+      clearance is at least the nominal bottleneck, and the path's face neighbours): refining it
+      certifies an escape with few cells;
+    - the *near* cells: those of ``K⁺`` no farther from ``q_obj``, in face hops through ``K⁺``, than
+      its nearest distant cell (the cage and its mouths, not the hand's outer surfaces): refining
+      them closes a cage.
+
+    The tube comes first when the nominal bottleneck is positive (the nominal field says the object
+    escapes), the near cells otherwise."""
     hops = g.hops(kov, seeds)
     near = hops <= np.min(hops[far & kov], initial=np.inf)
     tau = g.bottleneck(kov, b[:, NOMINAL_R], seeds, far)
@@ -588,7 +648,8 @@ def _local_focus(g: _Graph, kov, b, seeds, far) -> np.ndarray:
     if path is not None:
         tube[path] = True
         tube[g.b[tube[g.a]]] = True
-    return near | tube
+        tube[g.a[tube[g.b]]] = True
+    return (tube, near) if tau > 0 else (near, tube)
 
 
 def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseResult:
@@ -695,30 +756,16 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
         soft_boundary = (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
         cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
         if reach_over and complete:
-            cand_local = cand & _local_focus(g, kov, b, sd, far)
-            choice_ids = [g.ids[cand_local], g.ids[cand]]
+            first, second = _local_focus(g, kov, b, sd, far)
+            choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]
         else:
             choice_ids = [g.ids[cand]]
         for ids in choice_ids:           # the focused set first; all of K⁺'s boundary if it is stuck
-            half_h = np.array([0.5 * eng.geom(int(v)).spacing for v in t.step[ids]])
-            choice = eng.space.split_choice(t.level[ids], half_h, t.step[ids] >= settings.spacing_steps)
-            if choice.any():
+            if eng.refine(ids, open_soft):
                 break
-        d = eng.space.ndim
-        act = choice.any(1)
-        if not act.any():
+        else:
             stopped = "finest level and sample spacing reached"
             break
-        ids, choice = ids[act], choice[act]
-        finer = choice[:, d]
-        t.step[ids[finer]] += 1
-        splits = choice[:, :d].any(1)
-        new = t.split(ids[splits], choice[splits, :d])
-        redo = ids[finer & ~splits]
-        t.evaluated[redo] = False
-        eng._mark_distant(new)
-        eng.evaluate(np.concatenate([new[~t.distant[new]], redo]))
-        t.queried[redo] = False
 
     # measures from the nominal field on the final cells
     everything = np.ones(g.m, bool)
