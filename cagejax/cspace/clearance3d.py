@@ -1,0 +1,339 @@
+"""Clearance of a 3D object against one hand's parts, and the certified bounds of cells of SE(3).
+
+For an object pose ``q = (t, R)`` in the hand frame (``T_q p = R p + t``) and one set of hand parts ``H``
+(a union of connected primitives :class:`~cagejax.geometry.parts3d.Parts3D`, hand frame):
+
+- ``obj(q) = min_i sdf_H(T_q s_i) − r_i`` over the object's *samples* ``(s_i, r_i)``: either its boundary
+  samples (``r_i = 0``; every surface point within ``e`` of a sample) or, for an object that is a union of
+  balls swept along a skeleton (sphere, torus, dumbbell), points ``s_i`` of the skeleton with the radius
+  ``r_i`` of the ball swept there (every skeleton point within ``e`` of a sample of its own primitive,
+  :func:`skeleton_samples`);
+- ``out(q) = min_k max_{r ∈ R_k} sdf_O(T_q⁻¹ r)`` over each active part ``k``'s reference points ``R_k``;
+- ``in(q)  = min_k min_{r ∈ R_k} sdf_O(T_q⁻¹ r)``;
+
+each for the rigid parts and for rigid ∪ soft: the raw terms ``[6, N]``.
+
+**What the SDFs must satisfy.** ``sdf_H`` (a :class:`Parts3D`) is 1-Lipschitz, exact outside ``H`` and
+has the right sign everywhere. ``sdf_O`` has the right sign and never overstates a distance (outside:
+``sdf_O <= dist(·, O)``; inside: ``|sdf_O| <= dist(·, ∂O)``); where the shape's SDF is exact outside
+(``SDF_KIND != "bound"``) it also equals ``dist(·, O)`` outside. Each part's reference points lie *on*
+the part (box corners, points of the sphere's surface, rim points of capsule ends and cylinder caps, the
+torus's outer equator: :meth:`Parts3D.reference_points`), and each part is connected (a box, ball,
+capsule, cylinder or solid torus).
+
+**Certificate.** A cell is a box of translations (half-widths ``w``) times the rotations within
+geodesic angle ``α`` of the centre's. Every point within ``ρ`` (the object's circumradius) of the
+object's origin moves at most ``δ = |w| + 2ρ sin(α/2)`` between the centre pose ``q`` and any pose ``q'``
+of the cell (:func:`cagejax.poses.motion_bound`); so ``g = T_q' T_q⁻¹`` moves every point of ``O(q)``
+by at most ``δ`` (``O(q)`` = the object placed at ``q``, a closed set). For every ``q'`` of the cell:
+
+- *Free.* Let ``obj − e − δ > 0`` and ``out − δ > 0``. (i) Every boundary point ``x`` of ``O(q')`` is
+  ``T_q' p`` with ``p`` within ``e`` of a sample ``s``, so ``|x − T_q s| <= e + δ`` and ``sdf_H(x) >=
+  obj − e − δ > 0``: ``∂O(q')`` misses ``H``. (For skeleton samples: every point ``x`` of ``O(q')`` is
+  within ``r`` of a skeleton point ``T_q' c`` of a primitive of radius ``r``, ``c`` within ``e`` of a
+  sample ``s`` of that primitive, so ``sdf_H(x) >= sdf_H(T_q s) − r − e − δ > 0``: all of ``O(q')``
+  misses ``H``, which already proves the cell free.) (ii) For each part ``k`` some reference point
+  ``r`` has ``sdf_O(T_q⁻¹ r) > δ``, so ``dist(r, O(q)) > δ`` (the SDF never overstates) and, as every
+  point of ``O(q')`` is within ``δ`` of one of ``O(q)``, ``r ∉ O(q')``. (iii) The part is connected and
+  misses ``∂O(q')``, so it lies in the interior of ``O(q')`` or in its exterior (two disjoint open sets);
+  it has the point ``r`` outside, so it lies wholly outside: ``O(q') ∩ H = ∅``. Moreover the distance:
+  the nearest point of ``O(q')`` to ``H`` is a boundary point, so ``dist(O(q'), H) >= obj − e − δ``
+  (skeletons: directly from (i)). Hence ``lower = min(obj − e, out) − δ``. Step (ii) is why reference
+  points must be *on* the part (a point merely near it could be outside while the part is inside) and
+  (iii) why a part must be connected. Without the ``out`` term an object could swallow a small part
+  whole while none of its boundary samples enters it.
+- *Blocked.* ``obj + δ < 0``: a sample moves by at most ``δ``, so ``sdf_H(T_q' s) − r < 0``; for a
+  boundary sample the point ``T_q' s ∈ ∂O(q')`` lies in ``H``; for a skeleton sample the ball of radius
+  ``r`` about ``T_q' s``, which is part of ``O(q')``, meets ``H`` (outside ``H`` the SDF is the
+  distance). ``in + δ < 0``: some reference point ``r`` has depth ``dist(r, ∂O(q)) >= −in > δ``, so the
+  ball ``B(r, −in)`` lies in ``O(q)`` and ``g`` puts it, as ``B(g r, −in)`` with ``|g r − r| <= δ``, in
+  ``O(q')`` around ``r``: ``r ∈ O(q') ∩ H``. Hence ``upper = min(obj, in) + δ``.
+  As a value, for ``O(q')`` apart from ``H`` at distance ``d``: ``d <= obj + δ`` (samples lie on the
+  surface or the skeleton balls lie in the object, and ``sdf_H`` is the distance outside), and ``d <=
+  dist(r, O(q')) <= dist(r, O(q)) + δ``, which is ``in + δ`` where ``sdf_O`` is exact outside; for a
+  ``"bound"`` SDF a positive ``in`` may understate ``dist(r, O(q))`` and is not used for ``upper``
+  (``in < 0`` still is: then ``d <= max(δ + in, 0)``).
+- *Far cells.* The object lies within ``ρ`` of its origin, so ``dist(O(q'), H) >= dist(box, bbox) − ρ``
+  for the cell's translation box and the parts' bounding box: ``lower`` is at least that.
+
+So for every pose of the cell: if the object is apart from the parts at distance ``d``, ``lower <= d
+<= upper``; if it overlaps them, ``lower <= 0`` (no quantitative claim on a penetration depth; an
+``upper < 0`` proves the overlap). The nominal clearance ``c = min(obj, out)`` (clipped to ``[lower,
+upper]``) feeds the continuous measures.
+
+**Samples or skeleton.** A skeleton needs far fewer points for the same error ``e`` (a torus of major
+radius ``R`` needs ``≈ πR/e`` points on its centre circle against ``≈ 4π²Rr/e²`` on its surface) and has
+no ``out`` blind spot; :func:`geometry` uses it whenever the shape has one.
+
+**Rounding.** The kernels compute in float32 in the hand frame; every bound carries the allowance of
+:func:`rounding_allowance_3d`, which scales :func:`cagejax.cspace.clearance.rounding_allowance` (the same
+magnitude argument) to the longer chains of the 3D kernel.
+
+**Cost.** Per configuration and part set: ``M`` samples × the parts' primitives SDF evaluations of the
+hand and ``8 ×`` parts of the object (:func:`sdf_evaluations_per_config`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jax import lax
+
+from ..geometry.parts3d import REFERENCE_POINTS, Parts3D
+from ..poses import motion_bound, quat_normalize, quat_to_matrix
+from .clearance import ROUNDING_OPS, rounding_allowance
+
+CHUNKS = (256, 2048)     # configurations per jitted evaluation: two compiled shapes per scene structure
+N_RAW = 6                # obj, out, in for rigid parts, then for rigid ∪ soft parts
+ROUNDING_OPS_3D = 96     # rounded operations on the longest chain of a 3D bound (rounding_allowance_3d)
+_BLOCK = 16              # samples per scan step
+
+
+def rounding_allowance_3d(translation_box, part_boxes, radius: float) -> float:
+    """The float32 rounding allowance (m) of every 3D bound: with ``T`` the largest coordinate of the
+    translation box ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` (hand frame) the poses lie in, ``B``
+    the largest coordinate of the parts' boxes and ``ρ`` the object's circumradius,
+
+        allowance = u · (T + B + ρ) · ROUNDING_OPS_3D,    u = 2⁻²⁴,
+
+    i.e. :func:`~cagejax.cspace.clearance.rounding_allowance` for a planar box of the same ``T`` and no
+    angle axis, scaled from its ``ROUNDING_OPS`` operations to ``ROUNDING_OPS_3D``. Every operand is at
+    most ``T + B + ρ`` in magnitude, as in 2D; the longest chain is longer: the quaternion rounded and
+    normalised (≈ 6 relative errors, doubled in the quadratic rotation matrix, plus ≈ 4 forming it), the
+    rotation of a point (a 3-term dot product per coordinate, ≈ √3 × the matrix's error plus 3) and its
+    translation, a box primitive's own rotation into its frame (≈ 12), the primitive's distance
+    (offset, abs, norm, root: ≈ 6; the torus's two roots ≈ 8; an object's SDF at a reference point about
+    as many) and the bound's subtractions (3): about 60, counted as 96 for margin. The tests measure the
+    float32 kernel against float64 and find it well inside."""
+    box = np.asarray(translation_box, np.float64)
+    t = float(np.max(np.abs(box))) if box.size else 0.0
+    planar = rounding_allowance(np.array([-t, -t]), np.array([t, t]), part_boxes, radius)
+    return planar * ROUNDING_OPS_3D / ROUNDING_OPS
+
+
+def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, float]:
+    """Points of a skeleton (a :class:`Parts3D` of spheres, capsules and tori: balls swept along
+    points, segments and circles) as ``samples[M, 4]`` = (point (3), radius of its primitive) and the
+    covering error ``e`` (m): every point of every primitive's skeleton is within ``e <= spacing / 2``
+    of a sample *of that primitive*.
+
+    Proof. A sphere's skeleton is its centre (one sample, error 0). A segment of length ``L`` gets
+    ``n = ceil(L / spacing)`` equal steps, ends included: error ``L / (2n)``. A circle of radius ``R``
+    gets ``k = max(3, ceil(2πR / spacing))`` equally spaced points: a point of it is at angle ``<= π/k``
+    from one, at chord ``2R sin(π / 2k) <= πR / k <= spacing / 2``."""
+    if not (math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"skeleton spacing = {spacing!r}: must be a positive length in metres")
+    act = {k: np.asarray(getattr(skeleton, k + "_active"), bool) for k in ("box", "cylinder")}
+    if act["box"].any() or act["cylinder"].any():
+        raise ValueError("a skeleton is made of spheres, capsules and tori only")
+    rows, err = [], 0.0
+    s = np.asarray(skeleton.spheres, np.float64)[np.asarray(skeleton.sphere_active, bool)]
+    rows += [s]
+    for row in np.asarray(skeleton.capsules, np.float64)[np.asarray(skeleton.capsule_active, bool)]:
+        a, b, r = row[0:3], row[3:6], row[6]
+        length = float(np.linalg.norm(b - a))
+        n = max(1, math.ceil(length / spacing))
+        t = np.arange(n + 1)[:, None] / n
+        rows.append(np.concatenate([a + t * (b - a), np.full((n + 1, 1), r)], 1))
+        err = max(err, length / (2 * n))
+    for row in np.asarray(skeleton.tori, np.float64)[np.asarray(skeleton.torus_active, bool)]:
+        c, u, big, r = row[0:3], row[3:6] / np.linalg.norm(row[3:6]), row[6], row[7]
+        k = max(3, math.ceil(2 * math.pi * big / spacing))
+        a = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
+        e1 = a - (a @ u) * u
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        phi = 2 * np.pi * np.arange(k) / k
+        pts = c + big * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+        rows.append(np.concatenate([pts, np.full((k, 1), r)], 1))
+        err = max(err, 2 * big * math.sin(math.pi / (2 * k)))
+    return np.concatenate(rows, 0).reshape(-1, 4), err
+
+
+def _padded(samples: np.ndarray) -> np.ndarray:
+    """``samples`` repeated at the end (a repeated sample leaves every minimum unchanged) to a multiple
+    of ``_BLOCK`` whose block count is ``2^j`` or ``3·2^(j−1)``: one compiled shape serves every count in
+    a ratio of at most 4/3 (at most a third more work), as the sample spacing is refined."""
+    blocks = max(1, -(-len(samples) // _BLOCK))
+    j = max(0, math.ceil(math.log2(blocks)))
+    size = 2 ** j if j < 2 or 3 * 2 ** (j - 2) < blocks else 3 * 2 ** (j - 2)
+    pad = size * _BLOCK - len(samples)
+    return np.concatenate([samples, np.repeat(samples[-1:], pad, 0)], 0).astype(np.float32)
+
+
+def _rotations(quat):
+    """``[C, 3, 3]`` rotation matrices of ``quat[C, 4]`` (normalised here; ``q`` and ``−q`` give bitwise
+    the same matrix: every entry is a product of two components)."""
+    return quat_to_matrix(quat_normalize(quat))
+
+
+def _hand_min_over_samples(rigid: Parts3D, soft: Parts3D, samples, rot, pos):
+    """``min_i sdf_P(T_q s_i) − r_i`` for ``P`` = rigid and soft (``[C]`` each): one ``lax.scan`` over
+    blocks of ``_BLOCK`` samples carrying elementwise minima over the configurations (memory
+    ``_BLOCK × C × primitives``)."""
+    def body(carry, blk):                                            # blk: [K, 4]
+        w = jnp.einsum("cij,kj->kci", rot, blk[:, :3]) + pos[None]     # [K, C, 3], hand frame
+        r = blk[:, 3:4]
+        vr = jnp.min(rigid.sdf(w) - r, axis=0)
+        vs = jnp.min(soft.sdf(w) - r, axis=0)
+        return (jnp.minimum(carry[0], vr), jnp.minimum(carry[1], vs)), None
+
+    inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
+    (obj_r, obj_s), _ = lax.scan(body, (inf, inf), samples.reshape(-1, _BLOCK, 4))
+    return obj_r, obj_s
+
+
+def _object_terms(shape, parts: Parts3D, rot, pos):
+    """``out`` and ``in`` (``[C]`` each): per active part the max / min of the object's SDF over its
+    reference points seen from the object, ``Rᵀ (r − t)``, then the min over the parts."""
+    refs = parts.reference_points()                                  # [P, 8, 3]
+    if refs.shape[0] == 0:
+        inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
+        return inf, inf
+    d = refs[:, :, None, :] - pos[None, None]                         # [P, 8, C, 3]
+    local = jnp.einsum("cji,pkcj->pkci", rot, d)                       # Rᵀ d
+    v = shape.sdf(local)                                               # [P, 8, C]
+    act = parts.active()[:, None]
+    hi = jnp.where(act, jnp.max(v, axis=1), jnp.inf)
+    lo = jnp.where(act, jnp.min(v, axis=1), jnp.inf)
+    return jnp.min(hi, axis=0), jnp.min(lo, axis=0)
+
+
+@jax.jit
+def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat):
+    """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at the object poses
+    ``pos[C, 3]`` (m), ``quat[C, 4]`` (``w x y z``; hand frame). ``samples[M, 4]``: object-frame points
+    and radii (module docstring), ``M`` a multiple of 16. Pure and traceable; float32 in the engine."""
+    rot = _rotations(quat)
+    obj_r, obj_soft = _hand_min_over_samples(rigid, soft, samples, rot, pos)
+    out_r, in_r = _object_terms(shape, rigid, rot, pos)
+    out_s, in_s = _object_terms(shape, soft, rot, pos)
+    return jnp.stack([obj_r, out_r, in_r, jnp.minimum(obj_r, obj_soft), jnp.minimum(out_r, out_s),
+                      jnp.minimum(in_r, in_s)])
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry3D:
+    """Everything the 3D clearance needs for one object against one hand (hand frame)."""
+    shape: object
+    rigid: Parts3D
+    soft: Parts3D
+    samples: np.ndarray           # [M, 4] object-frame points and radii, padded (float32)
+    sample_count: int             # samples before padding
+    sample_error: float           # e: every surface (or skeleton) point within e of a sample (m)
+    skeleton: bool                # samples are skeleton points (True) or boundary samples (False)
+    radius: float                 # ρ: object circumradius about its origin (m)
+    bbox_rigid: np.ndarray        # [2, 3]: bounding box of the rigid parts (hand frame)
+    bbox_all: np.ndarray          # … of rigid ∪ soft parts
+    in_cap: float                 # 'in' enters 'upper' only below this: +inf (SDF exact outside) or 0 ("bound")
+    translation_limit: float      # T: largest |coordinate| of a pose the allowance covers (m)
+    rounding: float               # float32 rounding allowance added to every bound (m)
+
+
+def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_box=None,
+             use_skeleton: bool | None = None) -> Geometry3D:
+    """Prepare the clearance of ``shape`` against one hand's ``rigid`` and ``soft`` parts with sample
+    spacing ``spacing`` (m; covering error ``spacing / 2``): the skeleton's points when the shape has a
+    skeleton (unless ``use_skeleton`` is False), else its boundary samples. ``translation_box`` (``[2,
+    3]``, hand frame, m): where the poses will lie, for the rounding allowance; default the parts'
+    bounding box grown by twice the circumradius (beyond it the far-cell rule decides)."""
+    rho = float(shape.circumradius())
+    skel = shape.skeleton() if use_skeleton in (None, True) else None
+    if use_skeleton and skel is None:
+        raise ValueError(f"shape {shape.name!r} has no skeleton")
+    if skel is not None:
+        samples, err = skeleton_samples(skel, spacing)
+    else:
+        samples, err = np.asarray(shape.boundary_samples(spacing), np.float64), 0.5 * spacing
+        samples = np.concatenate([samples, np.zeros((len(samples), 1))], 1)
+    both = Parts3D.concat(rigid, soft)
+    bbox_r, bbox_a = rigid.bounds(), both.bounds()
+    if translation_box is None:
+        translation_box = np.stack([bbox_a[0] - 2 * rho, bbox_a[1] + 2 * rho])
+    limit = float(np.max(np.abs(np.asarray(translation_box, np.float64))))
+    rounding = rounding_allowance_3d(translation_box, np.stack([bbox_r, bbox_a]), rho)
+    return Geometry3D(shape, rigid, soft, _padded(samples), len(samples), float(err), skel is not None, rho,
+                      bbox_r, bbox_a, 0.0 if shape.SDF_KIND == "bound" else math.inf, limit, rounding)
+
+
+def sdf_evaluations_per_config(geom: Geometry3D) -> int:
+    """Point-SDF evaluations of one configuration: every (padded) sample against every primitive of
+    the rigid and the soft parts (inactive ones too: they are evaluated), plus 8 reference points per
+    primitive against the object."""
+    parts = geom.rigid.count + geom.soft.count
+    return int(geom.samples.shape[0]) * parts + REFERENCE_POINTS * parts
+
+
+@jax.jit
+def _bounds(raw, pos, hw, delta, e, radius, bbox_rigid, bbox_all, in_cap, eps):
+    """``[6, C]`` lower, nominal, upper (rigid, then rigid ∪ soft) from the raw terms at cell centres
+    ``pos[C, 3]`` (module docstring; float32, ``eps`` covers the rounding)."""
+    res = []
+    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid), (raw[3], raw[4], raw[5], bbox_all)):
+        lower = jnp.minimum(obj - e, out) - delta - eps
+        gap = jnp.maximum(jnp.maximum(bbox[0] - (pos + hw), (pos - hw) - bbox[1]), 0.0)
+        far = jnp.sqrt(jnp.sum(gap * gap, axis=-1))                     # translation box to parts' box
+        lower = jnp.maximum(lower, far - radius - eps)
+        upper = jnp.minimum(obj, jnp.where(inn < in_cap, inn, jnp.inf)) + delta + eps
+        nominal = jnp.clip(jnp.minimum(obj, out), lower, upper)
+        res += [lower, nominal, upper]
+    return jnp.stack(res)
+
+
+def _bound_args(geom: Geometry3D, half_widths, alpha):
+    f32 = np.float32
+    hw = np.broadcast_to(np.asarray(half_widths, np.float64), (3,))
+    delta = float(motion_bound(hw, float(alpha), geom.radius))
+    # float32 rounding of δ, e and ρ is covered by the allowance's final subtractions
+    return (hw.astype(f32), f32(delta), f32(geom.sample_error), f32(geom.radius), geom.bbox_rigid.astype(f32),
+            geom.bbox_all.astype(f32), f32(geom.in_cap), f32(geom.rounding))
+
+
+def _check_limit(geom: Geometry3D, pos: np.ndarray, half_widths=0.0) -> None:
+    reach = float(np.max(np.abs(pos))) + float(np.max(np.abs(half_widths))) if len(pos) else 0.0
+    if reach > geom.translation_limit * (1 + 1e-6):
+        raise ValueError(f"poses reach {reach:g} m from the hand origin, beyond the {geom.translation_limit:g} m "
+                         "the geometry's rounding allowance covers (pass a larger translation_box)")
+
+
+def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndarray:
+    """Raw clearance terms ``[6, N]`` at object poses ``pos[N, 3]``, ``quat[N, 4]`` (hand frame), in
+    fixed chunks (``CHUNKS``; the last one padded by repeating a pose). With ``cells = (half_widths[3],
+    α)`` the poses are cell centres of translation half-widths ``half_widths`` (m) and rotation radius
+    ``α`` (rad, geodesic) and the result is their certified :func:`bounds` instead, computed on the
+    device in the same pass."""
+    pos = np.asarray(pos, np.float64).reshape(-1, 3)
+    quat = np.asarray(quat, np.float64).reshape(-1, 4)
+    n = len(pos)
+    _check_limit(geom, pos, 0.0 if cells is None else cells[0])
+    chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
+    extra = _bound_args(geom, *cells) if cells is not None else None
+    samples = jnp.asarray(geom.samples)
+    pending = []
+    for s in range(0, n, chunk):
+        p, q = pos[s:s + chunk], quat[s:s + chunk]
+        if len(p) < chunk:
+            p = np.concatenate([p, np.repeat(p[-1:], chunk - len(p), 0)], 0)
+            q = np.concatenate([q, np.repeat(q[-1:], chunk - len(q), 0)], 0)
+        p, q = jnp.asarray(p.astype(np.float32)), jnp.asarray(q.astype(np.float32))
+        raw = raw_clearance(geom.shape, geom.rigid, geom.soft, samples, p, q)
+        pending.append(raw if extra is None else _bounds(raw, p, *extra))
+    if not pending:
+        return np.empty((N_RAW, 0), np.float32)
+    return np.concatenate([np.asarray(r) for r in pending], 1)[:, :n]
+
+
+def bounds(geom: Geometry3D, raw, pos, half_widths, alpha: float) -> np.ndarray:
+    """``[6, N]``: lower, nominal, upper clearance for the rigid parts, then for rigid ∪ soft, of the
+    cells centred at ``pos[N, 3]`` with raw terms ``raw[6, N]`` (:func:`evaluate` at the centres),
+    translation half-widths ``half_widths[3]`` (m) and rotation radius ``α`` (rad; 0 and zero widths:
+    a single pose). Certified as in the module docstring, the far-cell rule included."""
+    pos = np.asarray(pos, np.float64).reshape(-1, 3)
+    _check_limit(geom, pos, half_widths)
+    return np.asarray(_bounds(jnp.asarray(raw, jnp.float32), jnp.asarray(pos, jnp.float32),
+                              *_bound_args(geom, half_widths, alpha)))
