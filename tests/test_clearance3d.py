@@ -1,0 +1,434 @@
+"""The 3D clearance kernel and its certified cell bounds, against independent NumPy evaluations and
+closed forms: raw terms, soundness of the bounds at poses sampled inside cells, skeleton against
+boundary samples, invariances, and checks that the h/2 and the hand-in-object terms are needed."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cagejax.cspace import clearance3d as c3
+from cagejax.geometry.parts3d import Parts3D
+from cagejax.hands3d import Primitives3D
+from cagejax.shapes3d import Cuboid, Dumbbell, SolidCylinder, Sphere, Torus
+
+# --- NumPy float64 references --------------------------------------------------------------------
+
+
+def quat_matrix(q):
+    q = np.asarray(q, np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def quat_mul(p, q):
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw], -1)
+
+
+def box_sdf(local, half):
+    q = np.abs(local) - half
+    return np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(np.max(q, -1), 0)
+
+
+def axial(p, a, b):
+    length = np.linalg.norm(b - a)
+    u = (b - a) / length
+    d = p - 0.5 * (a + b)
+    z = d @ u
+    return np.linalg.norm(d - z[..., None] * u, axis=-1), z, length
+
+
+def parts_sdf_np(parts: Parts3D, p):
+    """Union SDF of the active parts at ``p[..., 3]`` (float64, each primitive's exact SDF)."""
+    p = np.asarray(p, np.float64)
+    vals = [np.full(p.shape[:-1], np.inf)]
+    f = lambda name: np.asarray(getattr(parts, name), np.float64)  # noqa: E731
+    for row, on in zip(f("boxes"), np.asarray(parts.box_active)):
+        if on:
+            vals.append(box_sdf((p - row[0:3]) @ quat_matrix(row[6:10]), row[3:6]))
+    for row, on in zip(f("spheres"), np.asarray(parts.sphere_active)):
+        if on:
+            vals.append(np.linalg.norm(p - row[0:3], axis=-1) - row[3])
+    for row, on in zip(f("capsules"), np.asarray(parts.capsule_active)):
+        if on:
+            a, b = row[0:3], row[3:6]
+            t = np.clip((p - a) @ (b - a) / max((b - a) @ (b - a), 1e-300), 0, 1)
+            vals.append(np.linalg.norm(p - a - t[..., None] * (b - a), axis=-1) - row[6])
+    for row, on in zip(f("cylinders"), np.asarray(parts.cylinder_active)):
+        if on:
+            rho, z, length = axial(p, row[0:3], row[3:6])
+            d = np.stack([rho - row[6], np.abs(z) - length / 2], -1)
+            vals.append(np.minimum(np.max(d, -1), 0) + np.linalg.norm(np.maximum(d, 0), axis=-1))
+    for row, on in zip(f("tori"), np.asarray(parts.torus_active)):
+        if on:
+            u = row[3:6] / np.linalg.norm(row[3:6])
+            d = p - row[0:3]
+            z = d @ u
+            rho = np.linalg.norm(d - z[..., None] * u, axis=-1)
+            vals.append(np.hypot(rho - row[6], z) - row[7])
+    return np.min(np.stack(vals), 0)
+
+
+def shape_sdf_np(shape, p):
+    p = np.asarray(p, np.float64)
+    if isinstance(shape, Sphere):
+        return np.linalg.norm(p, axis=-1) - float(shape.radius)
+    if isinstance(shape, Cuboid):
+        return box_sdf(p, np.asarray(shape.half_size, np.float64))
+    if isinstance(shape, Torus):
+        return np.hypot(np.hypot(p[..., 0], p[..., 1]) - float(shape.major_radius), p[..., 2]) - float(
+            shape.minor_radius)
+    if isinstance(shape, SolidCylinder):
+        d = np.stack([np.hypot(p[..., 0], p[..., 1]) - float(shape.radius),
+                      np.abs(p[..., 2]) - 0.5 * float(shape.height)], -1)
+        return np.minimum(np.max(d, -1), 0) + np.linalg.norm(np.maximum(d, 0), axis=-1)
+    raise TypeError(shape)
+
+
+def raw_np(geom, pos, quat):
+    """The six raw terms by dense float64 evaluation of the module's definitions."""
+    rot = quat_matrix(quat)                                              # [N, 3, 3]
+    s = np.asarray(geom.samples, np.float64)[:geom.sample_count]
+    world = np.einsum("nij,mj->nmi", rot, s[:, :3]) + pos[:, None]        # [N, M, 3]
+    rows = []
+    for parts_list in ([geom.rigid], [geom.rigid, geom.soft]):
+        obj = np.min([np.min(parts_sdf_np(p, world) - s[:, 3], 1) for p in parts_list], 0)
+        his, los = [np.full(len(pos), np.inf)], [np.full(len(pos), np.inf)]
+        for parts in parts_list:
+            refs = np.asarray(parts.reference_points(), np.float64)      # [P, 8, 3]
+            act = np.asarray(parts.active())
+            for k in range(len(refs)):
+                if act[k]:
+                    local = np.einsum("nji,nmj->nmi", rot, refs[k][None] - pos[:, None])
+                    v = shape_sdf_np(geom.shape, local)
+                    his.append(v.max(1))
+                    los.append(v.min(1))
+        rows += [obj, np.min(his, 0), np.min(los, 0)]
+    return np.stack(rows)
+
+
+# --- random scenes -------------------------------------------------------------------------------
+
+
+def random_quat(rng, n):
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def random_hand(rng, scale=0.04):
+    """A primitives hand of fixed structure (one compiled shape) and random geometry (m)."""
+    u = lambda lo, hi, n=None: np.asarray(rng.uniform(lo, hi, n)).tolist()  # noqa: E731
+    centre = lambda: u(-scale, scale, 3)  # noqa: E731
+    rigid = [{"box": {"center": centre(), "half_size": u(0.003, 0.02, 3), "quat": random_quat(rng, 1)[0].tolist()}},
+             {"sphere": {"center": centre(), "radius": u(0.002, 0.015)}},
+             {"capsule": {"from": centre(), "to": centre(), "radius": u(0.002, 0.01)}},
+             {"cylinder": {"from": centre(), "to": centre(), "radius": u(0.002, 0.01)}},
+             {"torus": {"center": centre(), "axis": u(-1, 1, 3), "major_radius": u(0.01, 0.03),
+                        "minor_radius": u(0.002, 0.008)}}]
+    soft = [{"box": {"center": centre(), "half_size": u(0.002, 0.01, 3)}},
+            {"capsule": {"from": centre(), "to": centre(), "radius": u(0.001, 0.006)}}]
+    hand = Primitives3D.from_params({"rigid": rigid, "soft": soft})
+    return hand.rigid_parts(), hand.soft_parts()
+
+
+def random_poses(rng, n, reach=0.04):
+    return rng.uniform(-reach, reach, (n, 3)), random_quat(rng, n)
+
+
+def poses_in_cell(rng, centre_pos, centre_quat, hw, alpha, n):
+    """``n`` poses of the cell: translations in the box, rotations ``R_c R(axis, φ)`` with ``φ <= α``
+    (a quarter of them at ``φ = α`` and on box corners, where the bound is tightest)."""
+    t = centre_pos + rng.uniform(-1, 1, (n, 3)) * hw
+    phi = rng.uniform(0, alpha, n)
+    k = n // 4
+    t[:k] = centre_pos + rng.choice([-1.0, 1.0], (k, 3)) * hw
+    phi[:k] = alpha
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    dq = np.concatenate([np.cos(phi / 2)[:, None], np.sin(phi / 2)[:, None] * axis], 1)
+    return t, quat_mul(np.broadcast_to(centre_quat, dq.shape), dq)
+
+
+RAW_SHAPES = [(Cuboid.build([0.03, 0.02, 0.012]), 0.004), (Torus.build(0.025, 0.006), 0.002),
+              (SolidCylinder.build(0.012, 0.03), 0.004), (Sphere.build(0.015), 0.002)]
+
+
+@pytest.mark.parametrize("shape,spacing", RAW_SHAPES, ids=lambda v: type(v).__name__ if not isinstance(v, float) else "")
+def test_raw_terms_match_dense_numpy(shape, spacing):
+    """obj/out/in for rigid and rigid ∪ soft equal a float64 evaluation of their definitions, to within
+    the rounding allowance (which this also checks is not too small)."""
+    rng = np.random.default_rng(7)
+    for _ in range(2):
+        rigid, soft = random_hand(rng)
+        geom = c3.geometry(shape, rigid, soft, spacing)
+        pos, quat = random_poses(rng, 96)
+        raw, ref = c3.evaluate(geom, pos, quat), raw_np(geom, pos, quat)
+        assert np.all(np.isfinite(raw))
+        np.testing.assert_array_less(np.abs(raw - ref), geom.rounding)
+        assert np.any(ref[2] < 0) and np.any(ref[0] < 0) and np.any(ref[0] > 0)   # the scenes touch
+
+
+def check_sound(geom, cells, rng, truth, raw_hook=None, per_cell=24, both=True):
+    """Sample poses in each cell ``(pos, quat, hw, α)``; return the count of poses where the exact
+    ``(overlap, distance) = truth(pos, quat)`` contradicts the bounds: apart at distance ``d`` needs
+    ``lower <= d <= upper``, overlapping needs ``lower <= 0`` (both rigid and rigid ∪ soft)."""
+    bad = 0
+    checked = np.zeros(2, int)
+    for cp, cq, hw, alpha in cells:
+        raw = c3.evaluate(geom, cp[None], cq[None])
+        if raw_hook is not None:
+            raw = raw_hook(raw)
+        b = c3.bounds(geom, raw, cp[None], hw, alpha)[:, 0]
+        t, q = poses_in_cell(rng, cp, cq, hw, alpha, per_cell)
+        for which, (lo, up) in enumerate(((b[0], b[2]), (b[3], b[5]))):
+            overlap, d = truth(t, q, which)
+            tiny = 1e-9
+            bad += int(np.sum(overlap & (lo > tiny)))
+            bad += int(np.sum(~overlap & ((d < lo - tiny) | (d > up + tiny))))
+            checked += [int(np.sum(overlap)), int(np.sum(~overlap))]
+    assert checked.min() > 0 or not both, checked       # both cases occur
+    return bad
+
+
+def random_cells(rng, n, reach, hw_max, alpha_max):
+    pos, quat = random_poses(rng, n, reach)
+    hw = rng.uniform(0, hw_max, (n, 3))
+    alpha = rng.uniform(0, alpha_max, n)
+    return list(zip(pos, quat, hw, alpha))
+
+
+def sphere_truth(rigid, soft, radius):
+    def truth(t, q, which):
+        v = parts_sdf_np(rigid, t)
+        if which:
+            v = np.minimum(v, parts_sdf_np(soft, t))
+        return v < radius, v - radius            # exact: the ball is apart iff its centre is r away
+    return truth
+
+
+@pytest.mark.parametrize("use_skeleton", [True, False], ids=["skeleton", "surface"])
+def test_bounds_sound_sphere_object(use_skeleton):
+    """A ball against random primitive hands: at every pose sampled in random cells (far ones included)
+    the exact distance lies within [lower, upper]; an overlap never has lower > 0."""
+    rng = np.random.default_rng(11)
+    shape = Sphere.build(0.012)
+    for _ in range(2):
+        rigid, soft = random_hand(rng)
+        geom = c3.geometry(shape, rigid, soft, 0.01, translation_box=[[-0.15] * 3, [0.15] * 3],
+                           use_skeleton=use_skeleton)
+        cells = random_cells(rng, 40, 0.05, 0.004, 0.5) + random_cells(rng, 8, 0.1, 0.02, 3.0)
+        assert check_sound(geom, cells, rng, sphere_truth(rigid, soft, 0.012)) == 0
+
+
+def spheres_hand(rng, n=6):
+    centres = rng.uniform(-0.025, 0.025, (n, 3))
+    radii = rng.uniform(0.001, 0.008, n)
+    rows = np.concatenate([centres, radii[:, None]], 1)
+    rows[0] = [0.0, 0.0, 0.0, 0.002]           # a small ball the cuboid swallows near the origin
+    return Parts3D.make(spheres=rows[:4]), Parts3D.make(spheres=rows[4:])
+
+
+def cuboid_truth(shape, rigid, soft):
+    half = np.asarray(shape.half_size, np.float64)
+
+    def truth(t, q, which):
+        rows = [np.asarray(rigid.spheres, np.float64)] + ([np.asarray(soft.spheres, np.float64)] if which else [])
+        rows = np.concatenate(rows)
+        rot = quat_matrix(q)
+        local = np.einsum("nji,nkj->nki", rot, rows[None, :, :3] - t[:, None])   # sphere centres, object frame
+        d = np.min(box_sdf(local, half) - rows[:, 3], 1)   # exact: box SDF at a centre minus the radius
+        return d < 0, d
+    return truth
+
+
+def cuboid_scene(rng):
+    shape = Cuboid.build([0.04, 0.025, 0.015])
+    rigid, soft = spheres_hand(rng)
+    geom = c3.geometry(shape, rigid, soft, 0.012, translation_box=[[-0.15] * 3, [0.15] * 3])
+    return shape, rigid, soft, geom
+
+
+def test_bounds_sound_cuboid_with_rotations():
+    """A cuboid (coarse boundary samples) against balls that it can swallow, in cells with rotations up
+    to 0.6 rad: the exact distance lies within the bounds at every sampled pose."""
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        shape, rigid, soft, geom = cuboid_scene(rng)
+        cells = random_cells(rng, 40, 0.03, 0.003, 0.6) + random_cells(rng, 10, 0.004, 0.001, 0.3)
+        assert check_sound(geom, cells, rng, cuboid_truth(shape, rigid, soft)) == 0
+
+
+def test_sample_error_term_is_needed():
+    """Dropping the sampling error ``e`` (h/2) from ``lower`` gives unsound bounds on the same scenes."""
+    rng = np.random.default_rng(5)
+    bad = 0
+    for _ in range(3):
+        shape, rigid, soft, geom = cuboid_scene(rng)
+        cells = random_cells(rng, 40, 0.03, 0.003, 0.6)
+        bad += check_sound(dataclasses.replace(geom, sample_error=0.0), cells, rng, cuboid_truth(shape, rigid, soft))
+    assert bad > 0
+
+
+def test_hand_in_object_term_is_needed():
+    """Dropping ``out`` (the hand's reference points tested against the object) from ``lower`` lets a
+    swallowed ball pass as free: unsound on the same scenes."""
+    rng = np.random.default_rng(5)
+
+    def drop_out(raw):
+        raw = raw.copy()
+        raw[[1, 4]] = np.inf
+        return raw
+    shape = Cuboid.build([0.04, 0.025, 0.015])
+    rigid = Parts3D.make(spheres=[[0.0, 0.0, 0.0, 0.002], [0.1, 0.0, 0.0, 0.005]])
+    soft = Parts3D.make(spheres=[[0.0, 0.1, 0.0, 0.005]])
+    geom = c3.geometry(shape, rigid, soft, 0.004, translation_box=[[-0.15] * 3, [0.15] * 3])
+    cells = random_cells(rng, 20, 0.002, 0.0005, 0.05)
+    assert check_sound(geom, cells, rng, cuboid_truth(shape, rigid, soft), both=False) == 0
+    bad = check_sound(geom, cells, rng, cuboid_truth(shape, rigid, soft), raw_hook=drop_out, both=False)
+    assert bad > 0
+
+
+def box_shell(inner, wall):
+    """Six slabs enclosing the cube ``|x|∞ <= inner`` (each slab covers its whole face)."""
+    slabs = []
+    for ax in range(3):
+        for sg in (1.0, -1.0):
+            c = np.zeros(3)
+            c[ax] = sg * (inner + wall)
+            hs = np.full(3, inner + 2 * wall)
+            hs[ax] = wall
+            slabs.append([*c, *hs])
+    return Parts3D.make(boxes=slabs)
+
+
+@pytest.mark.parametrize("use_skeleton", [True, False], ids=["skeleton", "surface"])
+def test_sphere_in_box_shell_closed_form(use_skeleton):
+    """A ball of radius R at ``c`` inside a cubic shell of inner half-size A: clearance
+    ``A − R − max_i |c_i|``; the skeleton gives it exactly, boundary samples within ``e`` above it; the
+    cell bounds enclose it at poses sampled in the cell."""
+    big, radius, spacing = 0.05, 0.02, 0.004
+    rigid, soft = box_shell(big, 0.005), Parts3D.make()
+    geom = c3.geometry(Sphere.build(radius), rigid, soft, spacing, use_skeleton=use_skeleton)
+    rng = np.random.default_rng(3)
+    pos, quat = rng.uniform(-0.026, 0.026, (128, 3)), random_quat(rng, 128)   # apart from the shell
+    exact = big - radius - np.max(np.abs(pos), 1)
+    raw = c3.evaluate(geom, pos, quat)
+    if use_skeleton:
+        np.testing.assert_allclose(raw[0], exact, atol=geom.rounding)
+    else:
+        assert np.all(raw[0] >= exact - geom.rounding) and np.all(raw[0] <= exact + geom.sample_error)
+    assert np.all(raw[1] > 0) and np.all(raw[2] > 0)          # the shell's corners are far outside the ball
+    np.testing.assert_array_equal(raw[:3], raw[3:])           # no soft parts
+    hw, alpha = np.array([0.002, 0.001, 0.003]), 0.2
+    b = c3.evaluate(geom, pos[:16], quat[:16], cells=(hw, alpha))
+    np.testing.assert_allclose(b, c3.bounds(geom, raw[:, :16], pos[:16], hw, alpha), atol=1e-7)
+    for i in range(16):
+        t, _ = poses_in_cell(rng, pos[i], quat[i], hw, alpha, 32)
+        d = big - radius - np.max(np.abs(t), 1)
+        assert np.all(b[0, i] <= d) and np.all(d <= b[2, i])
+
+
+@pytest.mark.parametrize("shape", [Torus.build(0.03, 0.007), Dumbbell.build(0.012, 0.005, 0.05)],
+                         ids=["torus", "dumbbell"])
+def test_skeleton_agrees_with_boundary_samples(shape):
+    """Where the object is apart from the hand both forms bound the same distance ``d`` from above, the
+    skeleton within its error ``e_s``, the samples within ``h/2``: they differ by at most the larger;
+    the skeleton needs far fewer points."""
+    rng = np.random.default_rng(2)
+    rigid, soft = random_hand(rng, 0.05)
+    skel = c3.geometry(shape, rigid, soft, 0.002)
+    surf = c3.geometry(shape, rigid, soft, 0.002, use_skeleton=False)
+    assert skel.skeleton and not surf.skeleton
+    assert 10 * skel.sample_count < surf.sample_count
+    assert c3.sdf_evaluations_per_config(skel) < c3.sdf_evaluations_per_config(surf) / 10
+    pos, quat = random_poses(rng, 200, 0.05)
+    a, b = c3.evaluate(skel, pos, quat), c3.evaluate(surf, pos, quat)
+    apart = (a[0] > 0) & (b[0] > 0)
+    assert apart.sum() > 50 and (~apart).sum() > 10
+    tol = max(skel.sample_error, surf.sample_error) + 2e-6
+    np.testing.assert_array_less(np.abs(a[0] - b[0])[apart], tol)
+    np.testing.assert_array_equal(a[1:3], b[1:3])              # the object's SDF terms do not depend on it
+
+
+def test_q_and_minus_q_identical():
+    rng = np.random.default_rng(4)
+    rigid, soft = random_hand(rng)
+    geom = c3.geometry(*RAW_SHAPES[0][:1], rigid, soft, RAW_SHAPES[0][1])
+    pos, quat = random_poses(rng, 64)
+    np.testing.assert_array_equal(c3.evaluate(geom, pos, quat), c3.evaluate(geom, pos, -quat))
+
+
+def test_rigid_motion_of_hand_and_object_together():
+    """Moving the hand by ``(P, Q)`` and every object pose with it leaves ``obj`` unchanged, up to the
+    rounding of the kernel and of the moved parts (a few allowances); ``out`` and ``in`` too where the
+    reference points move with the parts (box corners; the other primitives pick theirs in fixed
+    directions of the hand frame, equally valid but not equivariant)."""
+    rng = np.random.default_rng(6)
+    shape, spacing = RAW_SHAPES[0]
+    box = [[-0.2] * 3, [0.2] * 3]
+    move_p, move_q = np.array([0.03, -0.05, 0.02]), random_quat(rng, 1)[0]
+    pos, quat = random_poses(rng, 64)
+    pos2 = pos @ quat_matrix(move_q).T + move_p
+    quat2 = quat_mul(np.broadcast_to(move_q, quat.shape), quat)
+    boxes = Parts3D.make(boxes=[[*rng.uniform(-0.03, 0.03, 3), *rng.uniform(0.003, 0.02, 3), *random_quat(rng, 1)[0]]
+                                for _ in range(3)])
+    for (rigid, soft), rows in ((random_hand(rng), [0, 3]), ((boxes, Parts3D.make()), slice(None))):
+        geom = c3.geometry(shape, rigid, soft, spacing, translation_box=box)
+        moved = c3.geometry(shape, rigid.transformed(move_p, move_q), soft.transformed(move_p, move_q), spacing,
+                            translation_box=box)
+        a, b = c3.evaluate(geom, pos, quat), c3.evaluate(moved, pos2, quat2)
+        np.testing.assert_array_less(np.abs(a - b)[rows], 4 * geom.rounding)
+
+
+def test_far_cells_are_free_and_chunks_pad():
+    """A huge cell far from the hand gets the box rule's bound, well above the one from the raw terms
+    (its δ swamps them); more poses than a small chunk give the same values as one at a time."""
+    rng = np.random.default_rng(8)
+    rigid, soft = random_hand(rng)
+    shape = Sphere.build(0.01)
+    geom = c3.geometry(shape, rigid, soft, 0.004, translation_box=[[-1.0] * 3, [1.0] * 3])
+    centre = np.array([[0.6, 0.0, 0.0]])
+    hw = np.array([0.2, 0.2, 0.2])
+    raw = c3.evaluate(geom, centre, [[1.0, 0, 0, 0]])
+    b = c3.bounds(geom, raw, centre, hw, np.pi)
+    for row, bbox in ((0, geom.bbox_rigid), (3, geom.bbox_all)):
+        gap = np.maximum(np.maximum(bbox[0] - (centre + hw), (centre - hw) - bbox[1]), 0)
+        far = np.linalg.norm(gap) - 0.01
+        delta = np.linalg.norm(hw) + 2 * 0.01                  # α = π: any rotation
+        assert far > min(raw[row, 0] - geom.sample_error, raw[row + 1, 0]) - delta + 0.1   # the box rule decides
+        np.testing.assert_allclose(b[row, 0], far - geom.rounding, rtol=1e-5)
+    pos, quat = random_poses(rng, c3.CHUNKS[0] + 5)
+    whole = c3.evaluate(geom, pos, quat)
+    np.testing.assert_array_equal(whole[:, c3.CHUNKS[0]:], c3.evaluate(geom, pos[c3.CHUNKS[0]:], quat[c3.CHUNKS[0]:]))
+    with pytest.raises(ValueError, match="translation_box"):
+        c3.evaluate(geom, [[2.0, 0, 0]], [[1.0, 0, 0, 0]])
+
+
+def test_skeleton_samples_cover_their_primitives():
+    """Every point of a segment and of a circle lies within the reported error of a sample of the same
+    primitive (dense check), the error is at most spacing / 2, and each sample carries its radius."""
+    skel = Parts3D.make(spheres=[[0.0, 0, 0.02, 0.01]], capsules=[[0.0, 0, -0.02, 0.01, 0.0, 0.03, 0.004]],
+                        tori=[[0.01, 0, 0, 0.3, 0.4, 0.5, 0.03, 0.005]])
+    spacing = 0.003
+    s, err = c3.skeleton_samples(skel, spacing)
+    assert err <= spacing / 2
+    t = np.linspace(0, 1, 2001)[:, None]
+    seg = np.array([0.0, 0, -0.02]) + t * np.array([0.01, 0.0, 0.05])
+    caps = s[np.isclose(s[:, 3], 0.004, atol=1e-9)][:, :3]
+    assert np.max(np.min(np.linalg.norm(seg[:, None] - caps[None], axis=-1), 1)) <= err + 1e-8
+    u = np.array([0.3, 0.4, 0.5]) / np.linalg.norm([0.3, 0.4, 0.5])
+    e1 = np.cross(u, [1.0, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    phi = np.linspace(0, 2 * np.pi, 4001)[:, None]
+    circle = np.array([0.01, 0, 0]) + 0.03 * (np.cos(phi) * e1 + np.sin(phi) * e2)
+    ring = s[np.isclose(s[:, 3], 0.005, atol=1e-9)][:, :3]
+    assert np.max(np.min(np.linalg.norm(circle[:, None] - ring[None], axis=-1), 1)) <= err + 1e-8
+    np.testing.assert_allclose(np.linalg.norm(ring - [0.01, 0, 0], axis=1), 0.03, rtol=1e-6)
+    assert np.sum(np.isclose(s[:, 3], 0.01, atol=1e-9)) == 1
