@@ -10,7 +10,7 @@ import pytest
 from cagejax.cspace import clearance3d as c3
 from cagejax.geometry.parts3d import Parts3D
 from cagejax.hands3d import Primitives3D
-from cagejax.shapes3d import Cuboid, Dumbbell, SolidCylinder, Sphere, Torus
+from cagejax.shapes3d import Cuboid, Dumbbell, Ellipsoid, SolidCylinder, Sphere, Torus
 
 # --- NumPy float64 references --------------------------------------------------------------------
 
@@ -159,7 +159,8 @@ RAW_SHAPES = [(Cuboid.build([0.03, 0.02, 0.012]), 0.004), (Torus.build(0.025, 0.
               (SolidCylinder.build(0.012, 0.03), 0.004), (Sphere.build(0.015), 0.002)]
 
 
-@pytest.mark.parametrize("shape,spacing", RAW_SHAPES, ids=lambda v: type(v).__name__ if not isinstance(v, float) else "")
+@pytest.mark.parametrize("shape,spacing", RAW_SHAPES,
+                         ids=lambda v: type(v).__name__ if not isinstance(v, float) else "")
 def test_raw_terms_match_dense_numpy(shape, spacing):
     """obj/out/in for rigid and rigid ∪ soft equal a float64 evaluation of their definitions, to within
     the rounding allowance (which this also checks is not too small)."""
@@ -432,3 +433,52 @@ def test_skeleton_samples_cover_their_primitives():
     assert np.max(np.min(np.linalg.norm(circle[:, None] - ring[None], axis=-1), 1)) <= err + 1e-8
     np.testing.assert_allclose(np.linalg.norm(ring - [0.01, 0, 0], axis=1), 0.03, rtol=1e-6)
     assert np.sum(np.isclose(s[:, 3], 0.01, atol=1e-9)) == 1
+
+
+def ellipsoid_distance_np(p, radii):
+    """Exact distance (float64) from points ``p[..., 3]`` outside the ellipsoid to it: the closest point
+    is ``a_i² p_i / (a_i² + t)`` with ``t >= 0`` the root of ``Σ (a_i p_i / (a_i² + t))² = 1`` (bisection;
+    the sum is decreasing in ``t`` and at most 1 at ``t = max(a) |p|``)."""
+    a2 = radii ** 2
+    lo = np.zeros(p.shape[:-1])
+    hi = np.max(radii) * np.linalg.norm(p, axis=-1)
+    for _ in range(200):
+        t = 0.5 * (lo + hi)
+        f = np.sum((radii * p / (a2 + t[..., None])) ** 2, -1)
+        lo, hi = np.where(f > 1, t, lo), np.where(f > 1, hi, t)
+    x = a2 * p / (a2 + hi[..., None])
+    return np.linalg.norm(p - x, axis=-1)
+
+
+def ellipsoid_scene(rng):
+    shape = Ellipsoid.build([0.03, 0.02, 0.012])
+    rigid, soft = spheres_hand(rng)
+    radii = np.asarray(shape.radii, np.float64)
+    geom = c3.geometry(shape, rigid, soft, 0.006, translation_box=[[-0.15] * 3, [0.15] * 3])
+
+    def truth(t, q, which):
+        rows = [np.asarray(rigid.spheres, np.float64)] + ([np.asarray(soft.spheres, np.float64)] if which else [])
+        rows = np.concatenate(rows)
+        local = np.einsum("nji,nkj->nki", quat_matrix(q), rows[None, :, :3] - t[:, None])
+        inside = np.sum((local / radii) ** 2, -1) <= 1
+        d = np.where(inside, -1.0, ellipsoid_distance_np(np.where(inside[..., None], 1.0, local), radii))
+        d = np.min(d - rows[:, 3], 1)
+        return d < 0, d
+    return geom, truth
+
+
+def test_bounds_sound_bound_sdf_object():
+    """An ellipsoid, whose SDF only bounds the distance (by up to min/max of its radii): the bounds still
+    enclose the exact distance, because a positive ``in`` is kept out of ``upper``; letting it in makes
+    ``upper`` fall below the true distance on the same scenes."""
+    rng = np.random.default_rng(9)
+    bad_if_used = 0
+    for _ in range(2):
+        geom, truth = ellipsoid_scene(rng)
+        assert geom.in_cap == 0.0
+        cells = random_cells(rng, 40, 0.035, 0.002, 0.3)
+        state = rng.bit_generator.state
+        assert check_sound(geom, cells, rng, truth) == 0
+        rng.bit_generator.state = state
+        bad_if_used += check_sound(dataclasses.replace(geom, in_cap=np.inf), cells, rng, truth)
+    assert bad_if_used > 0
