@@ -157,8 +157,8 @@ def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, flo
 
 def _padded(samples: np.ndarray) -> np.ndarray:
     """``samples`` repeated at the end (a repeated sample leaves every minimum unchanged) to a multiple
-    of ``_BLOCK`` whose block count is ``2^j`` or ``3·2^(j−1)``: one compiled shape serves every count in
-    a ratio of at most 4/3 (at most a third more work), as the sample spacing is refined."""
+    of ``_BLOCK`` whose block count is ``2^j`` or ``3·2^(j−1)``: few compiled shapes serve every count as
+    the sample spacing is refined (consecutive sizes differ by 3/2 or 4/3, so at most half more work)."""
     blocks = max(1, -(-len(samples) // _BLOCK))
     j = max(0, math.ceil(math.log2(blocks)))
     size = 2 ** j if j < 2 or 3 * 2 ** (j - 2) < blocks else 3 * 2 ** (j - 2)
