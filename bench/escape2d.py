@@ -1,6 +1,6 @@
 """Cost of certifying an escape next to its threshold: sparse cells vs the dense grids.
 
-    python bench/escape2d.py [--widths 0.051 0.050] [--repeats 3] [--dense-refinements 3] [--json FILE]
+    python bench/escape2d.py [--widths 0.051 0.050] [--repeats 3] [--dense-refinements 2] [--json FILE]
 
 The case: the paper's Fig. 4 cross in the parallel gripper opened to ``--widths`` (m); at 51 and 50 mm
 the cross leaves through a free passage well under a millimetre wide (about 0.47 mm at 50 mm), so a
@@ -8,9 +8,9 @@ certain ``not_caged`` needs cells and boundary samples far finer than the shippe
 
 For each width, in this one process and after one warm-up call of each engine (compilation excluded):
 
-- **dense**: :func:`cagejax.check` with ``grid.max_refinements`` = ``--dense-refinements`` (3 reaches
-  the 1024×1024×64 grid that the dense engine needs to decide 51 mm; it gives up, ``unknown``, where
-  that is not enough);
+- **dense**: :func:`cagejax.check` with ``grid.max_refinements`` = ``--dense-refinements`` (2 reaches
+  the 512×512×64 grid that decides 51 mm; at 50 mm it gives up there, ``unknown``: the next level
+  would exceed ``grid.max_cells``, so its time is the time to give up);
 - **sparse**: :func:`cagejax.cspace.sparse.check_sparse` with the config's grid and default settings.
 
 Printed per engine: the verdict, cells evaluated, point-SDF evaluations, the median wall time of
@@ -44,7 +44,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--widths", type=float, nargs="+", default=[0.051, 0.050])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--dense-refinements", type=int, default=3)
+    ap.add_argument("--dense-refinements", type=int, default=2)
     ap.add_argument("--json", default=None, help="write the figures to this file")
     args = ap.parse_args(argv)
 

@@ -296,21 +296,31 @@ SHAPE_KINDS = [("disc", lambda s: {"radius": 0.5 * s}),
 
 def random_scene(k: int):
     """Scene ``k`` of the randomised set: a shape kind and hand in turn, random sizes, hand
-    parameters and object pose (around the pocket / the formation centre), a small grid. Sample
-    spacings scale with the object so each kind keeps its sample counts (few compiled kernels)."""
+    parameters and object pose, placed so that caged, escaping and interfering scenes all occur (the
+    gripper a little wider than the object's extent across it, the robots' free circle a little
+    wider or narrower than the object's circumradius), a small grid. Sample spacings scale with the
+    object so each kind keeps its sample counts (few compiled kernels)."""
+    from cagejax.shapes import SHAPES
     rng = np.random.default_rng(1000 + k)
     kind, params = SHAPE_KINDS[k % len(SHAPE_KINDS)]
     if (k // len(SHAPE_KINDS)) % 2 == 0:
-        size = rng.uniform(0.03, 0.045)
-        w = rng.uniform(0.9, 1.35) * size
+        size = rng.uniform(0.025, 0.04)
+        theta = float(rng.uniform(-0.2, 0.2))
+        shape = SHAPES[kind].from_params(params(size))
+        outline = np.asarray(shape.boundary_samples(size / 50), np.float64)
+        c, s = math.cos(theta), math.sin(theta)
+        x = c * outline[:, 0] - s * outline[:, 1]
+        y = s * outline[:, 0] + c * outline[:, 1]
+        w = rng.uniform(0.98, 1.5) * 2 * np.max(np.abs(x))
         hand = {"type": "parallel_gripper",
                 "params": {"width": float(w), "finger_length": 0.06, "pad_thickness": float(rng.uniform(0.002, 0.006)),
                            "tip_length": float(rng.uniform(0.004, 0.01))}}
-        pose = [float(rng.normal(0, 0.002)), float(rng.uniform(0.02, 0.035)), float(rng.uniform(-0.4, 0.4))]
+        pose = [float(rng.normal(0, 0.001)), float(-np.min(y) + rng.uniform(0.0, 0.012)), theta]
     else:
         size = rng.uniform(0.25, 0.4)
+        shape = SHAPES[kind].from_params(params(size))
         count = 3 + (k // (2 * len(SHAPE_KINDS))) % 2
-        spread = rng.uniform(0.7, 1.25) * (0.17 + 0.5 * size)
+        spread = 0.17 + shape.circumradius() * rng.uniform(0.9, 1.6)
         hand = {"type": "disc_robots",
                 "params": {"count": count, "robot_radius": 0.17, "soft_thickness": 0.03, "spread": float(spread),
                            "phase": float(rng.uniform(0, 0.5))}}

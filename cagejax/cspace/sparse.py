@@ -443,8 +443,13 @@ class SparseSettings:
 @dataclasses.dataclass(frozen=True)
 class SparseResult:
     """Result of :func:`check_sparse`. Lengths in m, ``capture_measure`` in m²·rad (over a full turn
-    of θ). ``*_bounds``: certified ``[lo, hi]`` of the quantity deciding each condition (None where
-    not computed; ±inf where unbounded on that side). ``undecided``: the conditions left open."""
+    of θ). ``*_bounds``: certified ``[lo, hi]`` of the quantity deciding each condition (±inf, None in
+    JSON, where unbounded on that side). ``undecided``: the conditions left open; ``stats['stopped']``
+    says why refinement ended early (a cap, or the finest level). ``escape_clearance``: the nominal
+    bottleneck over the evaluated cells; when no evaluated path leaves a certain cage, the certified
+    upper bound of the escape clearance instead (an escape needs at least that much penetration).
+    ``witness``: for a certain escape, the centres ``[L, d]`` of a chain of face-adjacent, certainly
+    free cells from ``q_obj`` to a distant cell (hand frame)."""
     verdict: str
     grasp: bool | None
     caged: bool | None
