@@ -364,6 +364,23 @@ def test_gripper_oracle(w):
     _oracle_sound(res, orc)
 
 
+# points 0.5 mm (gripper, a 4 cm disc) and 1 mm (robots, a 10 cm disc among 0.2 m robots) from
+# each threshold: the sparse engine decides them all with its default settings
+DECISIVE = [("gripper", t + d) for t in (0.040, 0.050, 0.056) for d in (-5e-4, 5e-4)] + \
+           [("robots", t + d) for t in (0.15, 0.17, 0.15 / math.sin(math.pi / 3)) for d in (-1e-3, 1e-3)]
+
+
+@pytest.mark.parametrize("hand, x", DECISIVE)
+def test_decisive_away_from_thresholds(hand, x):
+    if hand == "gripper":
+        scene, orc = scene_gripper(x, grid=ORACLE_GRID), oracle_gripper(x)
+    else:
+        scene, orc = scene_disc_robots(3, x, grid=ORACLE_GRID), oracle_disc_robots(3, x)
+    res = sp.check_sparse(scene)
+    _oracle_sound(res, orc)
+    assert res.verdict == orc["verdict"], (res.verdict, orc["verdict"], res.to_json())
+
+
 def _oracle_sound(res, orc):
     """Never a wrong certain answer; decisive unless within the interval's reach of a threshold; the
     certified intervals hold the closed-form values."""

@@ -433,8 +433,8 @@ class SparseSettings:
     before the flood is redone. ``max_cells``:
     evaluated cells; ``max_seconds``: wall time (both caps give ``unknown`` with the reason)."""
     tolerance: float = 1e-4
-    extra_levels: int = 3
-    spacing_steps: int = 4
+    extra_levels: int = 4
+    spacing_steps: int = 6
     max_cells: int = 2_000_000
     max_seconds: float = 120.0
     burst: int = 2
