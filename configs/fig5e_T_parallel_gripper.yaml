@@ -21,4 +21,8 @@ hand:
 grid:
   resolution: [128, 128, 64]
 sweep:
-  width: {start: 0.039, stop: 0.063, num: 25}   # 1 mm steps from below the documented width to not_caged (negative controls)
+  # 1 mm steps around the documented width, then widths where the T leaves by sliding straight out
+  # between the tips (negative controls). From 60 mm on it is not caged too, but only by turning on
+  # its way out, which the physics tests' straight loads do not make it do (docs/physics.md)
+  width: [0.039, 0.040, 0.041, 0.042, 0.043, 0.044, 0.045, 0.046, 0.047, 0.048, 0.049, 0.050, 0.051,
+          0.052, 0.066, 0.068, 0.070]
