@@ -435,8 +435,8 @@ class SparseSettings:
     tolerance: float = 1e-4
     extra_levels: int = 4
     spacing_steps: int = 6
-    max_cells: int = 2_000_000
-    max_seconds: float = 120.0
+    max_cells: int = 1_000_000
+    max_seconds: float = 60.0
     burst: int = 2
 
 
@@ -497,6 +497,7 @@ class _Engine:
         self.dst = np.zeros(0, np.int64)
         self.cells = 0
         self.sdf = 0
+        self.deadline = math.inf          # wall-clock time (perf_counter) after which refinement stops
         self.kernel_s = 0.0
         box = np.asarray(prep.geom.bbox_all[0], np.float64)
         self.far_box = box
@@ -563,6 +564,11 @@ class _Engine:
             if not act.any():
                 return k > 0
             ids, choice = ids[act], choice[act]
+            # within the cell cap: at most 2^d new cells per refined cell
+            room = max(self.settings.max_cells - self.cells, 0) >> d
+            if k > 0 and (room < len(ids) or time.perf_counter() > self.deadline):
+                break
+            ids, choice = ids[:max(room, 1)], choice[:max(room, 1)]
             finer = choice[:, d]
             t.step[ids[finer]] += 1
             splits = choice[:, :d].any(1)
@@ -668,6 +674,7 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
     spec = scene.grid
     prep = prepare(scene)
     eng = _Engine(prep, spec, settings)
+    eng.deadline = deadline
     tol = settings.tolerance
     timings = {}
     stopped = None
