@@ -345,8 +345,11 @@ class _Graph:
         keep = nodes[src] & nodes[dst]
         a, b = local[src[keep]], local[dst[keep]]
         lo, hi = np.minimum(a, b), np.maximum(a, b)
-        key = np.unique(lo[lo != hi] * max(self.m, 1) + hi[lo != hi])
-        self.a, self.b = key // max(self.m, 1), key % max(self.m, 1)
+        one = lo != hi
+        upper = coo_matrix((np.ones(int(one.sum()), np.int8), (lo[one], hi[one])), shape=(self.m, self.m)).tocsr()
+        upper.sum_duplicates()                  # each edge once (C-speed, no hashing of keys)
+        self.a = np.repeat(np.arange(self.m), np.diff(upper.indptr))
+        self.b = upper.indices.astype(np.int64)
         self.local = local
 
     def _csr(self, mask):
@@ -531,11 +534,15 @@ class _Engine:
             return
         t = self.tree
         t0 = time.perf_counter()
-        key = np.concatenate([t.level[ids].astype(np.int64), t.step[ids, None].astype(np.int64)], 1)
-        groups, inv = np.unique(key, axis=0, return_inverse=True)
-        inv = inv.ravel()
-        for g, row in enumerate(groups):
-            sel = ids[inv == g]
+        d = self.space.ndim
+        fields = np.concatenate([t.level[ids].astype(np.int64), t.step[ids, None].astype(np.int64)], 1)
+        code = fields @ (np.int64(64) ** np.arange(d + 1))     # levels and step are < 64
+        order = np.argsort(code, kind="stable")
+        starts = np.flatnonzero(np.r_[True, code[order][1:] != code[order][:-1]])
+        for g, start in enumerate(starts):
+            stop = starts[g + 1] if g + 1 < len(starts) else len(order)
+            sel = ids[order[start:stop]]
+            row = fields[order[start]]
             level = row[:-1][None]
             trans, rot = self.space.motion_terms(level)
             geom = self.geom(int(row[-1]))
@@ -618,8 +625,9 @@ class _Engine:
             # flood through passable cells; distant cells are reached but not expanded
             inner = passable & ~t.distant[:n]
             k_inner = _reached(n, self.src, self.dst, inner, seeds)
-            out = k_inner[self.src]
-            nb = np.unique(self.dst[out])
+            mark = np.zeros(n, bool)
+            mark[self.dst[k_inner[self.src]]] = True
+            nb = np.flatnonzero(mark)
             fresh = nb[~t.evaluated[nb]]
             if not len(fresh):
                 complete = True
