@@ -141,14 +141,22 @@ def _do_sweep(args):
 
     from . import candidates, report
     from .caging import VERDICTS
-    from .config import load_sweep
-    from .store import SweepStore
-    from .sweep import chunks, my_chunks, sweep
+    from .config import check_sweep_memory, fitting_chunk, load_sweep
+    from .store import SweepStore, stored_chunk_size
+    from .sweep import DEFAULT_CHUNK, chunks, my_chunks, sweep
     if args.distributed:
         _init_distributed()
-    scene, spec, data = load_sweep(args.config, args.set, chunk=args.chunk)
+    scene, spec, data = load_sweep(args.config, args.set)
     data = dict(data, name=scene.name)
     out = args.out or os.path.join("runs", scene.name)
+    if args.chunk is None:                    # the chunk of the store being resumed, or what fits
+        args.chunk = None if args.overwrite else stored_chunk_size(out)
+        if args.chunk is None:
+            args.chunk = fitting_chunk(scene, spec, DEFAULT_CHUNK)
+            if args.chunk < min(DEFAULT_CHUNK, spec.size):
+                print(f"cagejax: sweeping {args.chunk} points per batch (not {DEFAULT_CHUNK}): the finest grids "
+                      "of more would not fit in the memory available", file=sys.stderr)
+    check_sweep_memory(args.config, scene, spec, args.chunk)
     _writable_dir(out, args.config)
     first = jax.process_index() == 0
     store = SweepStore.open(out, data, spec, args.chunk, args.overwrite, _versions()) if first else None
@@ -461,7 +469,8 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--out", help="results directory (default: runs/<config name>)")
         p.add_argument("--overwrite", action="store_true", help="start afresh, replacing results in --out")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
-        p.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK, help=f"sweep points per batch (default {DEFAULT_CHUNK})")
+        p.add_argument("--chunk", type=_positive_int, help=f"sweep points per batch (default: {DEFAULT_CHUNK}, fewer "
+                       "where their finest grids would not fit in memory; a resumed sweep keeps its own)")
         p.add_argument("--distributed", action="store_true",
                        help="several processes share the sweep (jax.distributed; see cagejax.cli)")
         if name == "run":
@@ -476,7 +485,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="results directory for a CONFIG (default: runs/<config name>)")
     p.add_argument("--overwrite", action="store_true", help="start the sweep afresh (CONFIG)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK, help="sweep points per batch (CONFIG)")
+    p.add_argument("--chunk", type=_positive_int, help="sweep points per batch (CONFIG; see sweep)")
     p.add_argument("--distributed", action="store_true", help="see sweep")
     p.add_argument("--backend", choices=("auto", "mjx", "mujoco"),
                    help="override verify.backend (auto: mjx with a GPU/TPU, else classic mujoco)")

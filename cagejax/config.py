@@ -300,7 +300,7 @@ def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None 
     """Read a config with a ``sweep:`` key: ``(scene, spec, resolved mapping)``; every sweep point is
     validated (an impossible hand at some point is an error naming it). With ``chunk`` (points per
     batch), the memory of the batches a sweep holds at once is checked too."""
-    from .sweep import IN_FLIGHT, parse_sweep, point_scene
+    from .sweep import parse_sweep, point_scene
     data = apply_overrides(read(path), overrides or [], path)
     stem = os.path.splitext(os.path.basename(path))[0]
     scene = scene_from_dict(data, source=path, name=stem)
@@ -313,5 +313,27 @@ def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None 
     except ParamError as e:
         raise ConfigError(path, e.key, e.value, e.allowed) from None
     if chunk is not None:
-        _check_memory(path, scene.grid, target_grid(scene), min(chunk, spec.size) * IN_FLIGHT)
+        check_sweep_memory(path, scene, spec, chunk)
     return scene, spec, data
+
+
+def check_sweep_memory(source: str, scene: Scene, spec, chunk: int) -> None:
+    """ConfigError unless the batches of ``chunk`` points a sweep holds at once fit in memory."""
+    from .sweep import IN_FLIGHT
+    _check_memory(source, scene.grid, target_grid(scene), min(chunk, spec.size) * IN_FLIGHT)
+
+
+def fitting_chunk(scene: Scene, spec, wanted: int) -> int:
+    """The largest sweep chunk ``<= wanted`` points whose batches in flight fit in the memory
+    available now by :func:`cagejax.caging.memory_estimate` (a worst case: every point of a batch
+    refined to the finest grid), at least 1 (``load_sweep`` then refuses a grid too large even for
+    one point at a time, with its message)."""
+    from .sweep import IN_FLIGHT
+    have = available_memory()
+    if have is None:
+        return wanted
+    target = target_grid(scene)
+    chunk = max(1, min(wanted, spec.size))
+    while chunk > 1 and memory_estimate(scene.grid, target, chunk * IN_FLIGHT) > have:
+        chunk -= 1
+    return chunk

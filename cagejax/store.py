@@ -104,6 +104,16 @@ def _older_layout(path: str, meta: dict) -> StoreError | None:
                       "run the sweep again with --overwrite")
 
 
+def stored_chunk_size(path: str) -> int | None:
+    """The chunk size of the sweep stored in ``path`` (None where there is none to resume)."""
+    try:
+        with open(os.path.join(path, "store.json"), encoding="utf-8") as f:
+            size = json.load(f).get("chunk_size")
+    except (OSError, ValueError):
+        return None
+    return size if isinstance(size, int) and size >= 1 else None
+
+
 class SweepStore:
     """A results directory open for writing one sweep's chunks (see the module docstring)."""
 

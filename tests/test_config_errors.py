@@ -391,6 +391,24 @@ def test_sweep_memory_counts_the_scenes_held_at_once(cli, tmp_path, monkeypatch)
         load_sweep(path, chunk=8)
     assert info.value.key == "grid.resolution" and "4 scenes held at once" in str(info.value)
     out = tmp_path / "results"
-    rc, text, err = cli("sweep", path, "--out", str(out), "--quiet")
+    rc, text, err = cli("sweep", path, "--out", str(out), "--quiet", "--chunk", "8")   # asked for: refused
     _one_error_line(rc, text, err, path, "grid.resolution", "GB of memory", "--chunk")
     assert not out.exists()
+
+
+def test_default_sweep_chunk_shrinks_to_fit_the_memory(tmp_path, monkeypatch):
+    """Without --chunk a sweep takes the largest batch whose finest grids fit (the same worst case as
+    the refusal above), never fewer than one point; with ample memory the default."""
+    import cagejax.config as config
+    from cagejax.config import check_sweep_memory, fitting_chunk, load_sweep
+    from cagejax.sweep import DEFAULT_CHUNK
+    data = dict(SWEEP, grid={"resolution": [512, 512, 16], "coarse_levels": 1, "max_refinements": 0})
+    scene, spec, _ = load_sweep(write(tmp_path, data))
+    monkeypatch.setattr(config, "available_memory", lambda: 100_000_000)
+    chunk = fitting_chunk(scene, spec, DEFAULT_CHUNK)
+    assert chunk == 1
+    check_sweep_memory("x.yaml", scene, spec, chunk)                 # fits
+    with pytest.raises(ConfigError):
+        check_sweep_memory("x.yaml", scene, spec, chunk + 1)         # the next larger batch does not
+    monkeypatch.setattr(config, "available_memory", lambda: 1 << 50)
+    assert fitting_chunk(scene, spec, DEFAULT_CHUNK) == min(DEFAULT_CHUNK, spec.size)
