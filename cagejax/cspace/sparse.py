@@ -22,7 +22,11 @@ Pipeline of :func:`check_sparse` (one scene, hand frame, same certificate as the
 4. Otherwise the boundary cells of ``K⁺`` are refined: each along the terms that dominate its
    uncertainty ``δ + h/2`` (the translation half-diagonal → split x and/or y; the rotation term
    ``2ρ·sin(α/2)`` → split θ; the sample spacing ``h/2`` → re-evaluate with finer boundary samples),
-   and the flood is redone on the new leaves (evaluating only cells it reaches). Repeat until each
+   and the flood is redone on the new leaves (evaluating only cells it reaches). While ``K⁺`` leaks
+   out, the cells refined first are those the likelier answer needs (:func:`_local_focus`: a tube
+   around the best candidate escape, or the cells of the cage and its mouths), all of ``K⁺``'s
+   boundary only when those are exhausted; each chosen cell is refined ``burst`` times in a row
+   (its children still boundary, and theirs) before the flood is redone. Repeat until each
    condition is certain, or its certified interval (below) is narrower than ``tolerance``, or the
    finest level / the caps are hit (then ``unknown``, saying which condition and why).
 
