@@ -3,7 +3,8 @@
 Robustness of a certified ``grasp`` point = its distance to the nearest sweep point that is not a
 certain grasp, in grid steps of the swept axes (so every axis counts alike), then its penetration
 needed to escape (``-escape_clearance``). Negative controls are certain non-grasps (``cage_only``,
-``not_caged``) next to the region: the configurations that physics should see fail.
+``not_caged``) next to the region: the configurations that physics should see fail; where the sweep
+has a ``not_caged`` point, the nearest one is always among them (an object that must escape).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import numpy as np
 from .caging import VERDICTS
 
 GRASP = VERDICTS.index("grasp")
-CONTROL_VERDICTS = (VERDICTS.index("cage_only"), VERDICTS.index("not_caged"))
+NOT_CAGED = VERDICTS.index("not_caged")
+CONTROL_VERDICTS = (VERDICTS.index("cage_only"), NOT_CAGED)
 
 
 def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
@@ -50,7 +52,11 @@ def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
     if inside.any():
         grasp_idx = idx[inside]
         gap = np.sqrt(((idx[:, None, :] - grasp_idx[None, :, :]) ** 2).sum(-1)).min(1)
-        ctrl = [i for i in np.argsort(gap, kind="stable") if flat[i] in CONTROL_VERDICTS][:controls]
+        order = [i for i in np.argsort(gap, kind="stable") if flat[i] in CONTROL_VERDICTS]
+        ctrl = order[:controls]
+        escaping = [i for i in order if flat[i] == NOT_CAGED]
+        if controls and escaping and not any(flat[i] == NOT_CAGED for i in ctrl):
+            ctrl = ctrl[:controls - 1] + escaping[:1]   # physics must see an object escape, not only stay
         out += [row(i, "negative_control", n + 1) for n, i in enumerate(ctrl)]
     return out
 

@@ -333,7 +333,11 @@ def test_candidates_are_deep_in_the_region_and_controls_just_outside(tmp_path, m
     assert all(r["verdict"] == "grasp" for r in cand)
     assert float(cand[0]["region_distance"]) >= float(cand[-1]["region_distance"])
     for r in ctrl:
-        assert r["verdict"] in ("cage_only", "not_caged") and 0.050 <= float(r["width"]) <= 0.056
+        assert r["verdict"] in ("cage_only", "not_caged") and 0.050 <= float(r["width"]) <= 0.060
+    # the nearest certain escape (past 2R + 2t = 0.056) is always among the controls
+    ds = cagejax.load(str(out))
+    escapes = ds["width"].values[ds["verdict"].values == cagejax.caging.VERDICTS.index("not_caged")]
+    assert [float(r["width"]) for r in ctrl if r["verdict"] == "not_caged"] == [pytest.approx(escapes.min())]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["candidates"][0]["width"] == float(cand[0]["width"])
     plain = plain_xarray(out)                          # one swept parameter: one dim
@@ -443,3 +447,22 @@ def test_parse_sweep_takes_the_hands_sweepable_paths_and_units():
     with pytest.raises(ParamError) as e:                       # the class knows no lists: pose offsets only
         parse_sweep({"rigid.0.box.center.1": [0.0]}, type(hand))
     assert e.value.allowed.endswith("allowed: pose_x, pose_y, pose_theta")
+
+
+def test_controls_include_the_nearest_escape_when_the_sweep_has_one():
+    """Next to the grasp band come cage_only points; the controls still hold the nearest not_caged."""
+    import xarray as xr
+    from cagejax.caging import VERDICTS
+    from cagejax.candidates import pick
+    names = ["interference", "grasp", "grasp", "grasp", "cage_only", "cage_only", "cage_only", "cage_only",
+             "not_caged", "not_caged"]
+    n = len(names)
+    nan = np.full(n, np.nan)
+    ds = xr.Dataset({"verdict": ("width", [VERDICTS.index(v) for v in names]), "escape_clearance": ("width", nan),
+                     "deformation_depth": ("width", nan), "pose_tolerance_translation": ("width", nan),
+                     "pose_tolerance_rotation": ("width", nan)}, coords={"width": np.arange(n) * 1.0})
+    ctrl = [r for r in pick(ds, k=2, controls=3) if r["role"] == "negative_control"]
+    assert [(r["width"], r["verdict"]) for r in ctrl] == [(4.0, "cage_only"), (5.0, "cage_only"), (8.0, "not_caged")]
+    ds["verdict"][8:] = VERDICTS.index("cage_only")        # no escape in the sweep: the three nearest
+    ctrl = [r for r in pick(ds, k=2, controls=3) if r["role"] == "negative_control"]
+    assert [r["width"] for r in ctrl] == [4.0, 5.0, 6.0]
