@@ -1,4 +1,4 @@
-"""Benchmark of the certified 2D check on the paper scenarios (DESIGN §5).
+"""Benchmark of the certified 2D check on the paper scenarios (docs/pipeline.md).
 
     python bench/check2d.py [--repeats N] [--configs GLOB] [--resolution 128 128 64] [--json FILE]
 

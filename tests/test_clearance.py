@@ -1,6 +1,6 @@
 """Certified clearance bounds against a brute-force NumPy reference.
 
-The reference is built from DESIGN §2 alone (not from the package's geometry): every object is a
+The reference is built from docs/contracts.md alone (not from the package's geometry): every object is a
 dense set of boundary and interior points in its own frame, every hand part an exact box / disc SDF
 written here in NumPy. For random placements near the hand:
 
@@ -10,7 +10,7 @@ written here in NumPy. For random placements near the hand:
 
 Cell certificates: cells certified free contain only brute-force-free configurations, cells
 certified blocked only overlapping ones. Also: SDF primitives against NumPy, the ellipse bound's
-contract, the shapes' outlines, boundary samples and circumradii against DESIGN.
+contract, the shapes' outlines, boundary samples and circumradii against docs/contracts.md.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ F32 = 1e-7               # slack for float32 SDF primitives against NumPy (m); c
                          # own rounding allowance (geom.rounding), nothing looser
 
 
-# --- independent geometry (DESIGN §2) -------------------------------------------------------------
+# --- independent geometry (docs/contracts.md) -------------------------------------------------------------
 
 def np_box_sdf(p, lo, hi):
     """Exact SDF of the axis-aligned box [lo, hi] at points p[..., 2]."""
@@ -114,7 +114,7 @@ def _bar_boxes(kind, s, t):
 
 
 class RefShape:
-    """Dense boundary and interior points of a shape from DESIGN §2, object frame, plus membership."""
+    """Dense boundary and interior points of a shape from docs/contracts.md, object frame, plus membership."""
 
     def __init__(self, name, params):
         self.name, self.params = name, params
@@ -319,7 +319,7 @@ def test_cell_certificates_against_brute_force(shape_name, hand_name):
 
 
 def test_hand_parts_match_design():
-    """The package's parts (rigid, rigid ∪ soft) have the SDF of the DESIGN §2 geometry outside."""
+    """The package's parts (rigid, rigid ∪ soft) have the SDF of the docs/contracts.md geometry outside."""
     rng = np.random.default_rng(7)
     for hand_name, params, (rigid, allp) in (
             ("parallel_gripper", dict(width=0.05, palm_pad_thickness=0.004), gripper_parts(0.05, palm_pad_thickness=0.004)),
@@ -420,7 +420,7 @@ def test_ellipse_bound_contract(a, b):
 
 @pytest.mark.parametrize("name", ["cross", "H", "T", "L", "U"])
 def test_bar_outlines_match_design(name):
-    """The bar shapes' SDF has the sign of the DESIGN union of bars and, outside, its exact value."""
+    """The bar shapes' SDF has the sign of union of bars of docs/contracts.md and, outside, its exact value."""
     params = {"size": 0.03, "thickness": 0.008}
     shape = SHAPES[name].from_params(params)
     boxes = _bar_boxes(name, 0.03, 0.008)

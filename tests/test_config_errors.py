@@ -1,6 +1,6 @@
 """Bad input gives a one-line ConfigError naming the file, the key and the value (and what is
 allowed); through the CLI, exit status 2 and one ``cagejax: error:`` line on stderr. Good input
-gives exit status 0 and the JSON object of DESIGN §4; ``--set`` overrides any key."""
+gives exit status 0 and the JSON object of docs/contracts.md; ``--set`` overrides any key."""
 
 from __future__ import annotations
 
@@ -359,7 +359,7 @@ def test_cli_summary_mentions_documented_verdict(cli, tmp_path):
     assert "documents the verdict 'not_caged'" in out
 
 
-# ORACLES §B with the defaults (R = 0.02, t = 0.008, p = 0.005): thresholds 0.040, 0.050, 0.056
+# docs/oracles.md §B with the defaults (R = 0.02, t = 0.008, p = 0.005): thresholds 0.040, 0.050, 0.056
 @pytest.mark.parametrize("width, expected", [(0.036, "interference"), (0.045, "grasp"), (0.053, "cage_only"),
                                              (0.062, "not_caged")])
 def test_cli_set_width_changes_verdict(cli, tmp_path, width, expected):

@@ -1,4 +1,4 @@
-"""Invariances every scene must satisfy (ORACLES.md §C).
+"""Invariances every scene must satisfy (docs/oracles.md §C).
 
 (a) moving hand and object together by a rigid motion changes no verdict and no measure beyond the
 resolution; (b) a disc's verdict does not depend on its orientation, a body's not on a rotation of

@@ -1,4 +1,4 @@
-"""Closed-form oracles (ORACLES.md cases A and B) against ``cagejax.check``.
+"""Closed-form oracles (docs/oracles.md, cases A and B) against ``cagejax.check``.
 
 The central property: a certain verdict (anything but ``unknown``) is never wrong, and a certain
 boolean never contradicts the closed form. ``unknown`` is accepted only within 3 % of a threshold.
@@ -21,9 +21,9 @@ from cagejax.shapes import SHAPES
 GRID = GridSpec(resolution=(64, 64, 32), coarse_levels=1, max_refinements=4)
 NEAR = 0.03  # relative distance to a threshold within which `unknown` is acceptable
 
-# ORACLES.md case A example: n = 3, r = 0.10, s = 0.02, R = 0.05
+# docs/oracles.md case A example: n = 3, r = 0.10, s = 0.02, R = 0.05
 A_R, A_r, A_s = 0.05, 0.10, 0.02
-# parallel gripper defaults (DESIGN §2 / hand docstring)
+# parallel gripper defaults (docs/contracts.md / the hand's docstring)
 B_FINGER_LENGTH, B_TIP_THICKNESS = 0.06, 0.006
 B_H = B_FINGER_LENGTH - B_TIP_THICKNESS
 
@@ -31,7 +31,7 @@ B_H = B_FINGER_LENGTH - B_TIP_THICKNESS
 # --- closed forms ------------------------------------------------------------------------------
 
 def oracle_disc_robots(n, rho, r=A_r, s=A_s, R=A_R):
-    """Closed form of ORACLES §A; thresholds are values of the swept ``rho``."""
+    """Closed form of docs/oracles.md §A; thresholds are values of the swept ``rho``."""
     t_interf = R + r
     t_cage = (R + r) / math.sin(math.pi / n)
     t_soft = R + r + s
@@ -59,10 +59,10 @@ def _gripper_axis_clearances(y, w, t, p, R, pp, H=B_H, tt=B_TIP_THICKNESS):
 
 
 def oracle_gripper(w, t=0.008, p=0.005, R=0.02, pp=0.0, H=B_H):
-    """Closed form of ORACLES §B (disc at the pocket centre); thresholds are values of ``w`` (and of
+    """Closed form of docs/oracles.md §B (disc at the pocket centre); thresholds are values of ``w`` (and of
     ``pp`` for the palm pad).
 
-    ORACLES.md states that with a palm pad the soft condition also holds when ``H - pp < 2R``; that
+    A first reading of the closed form says that with a palm pad the soft condition also holds when ``H - pp < 2R``; that
     ignores that a caged disc can rise into the gap between the tips, up to its centre height
     ``y_max = H - sqrt(R² - (w/2 - t)²)``, so the exact palm-pad condition is ``pp > y_max - R``
     (which tends to ``H - 2R`` as ``w/2 - t`` tends to 0). We use the exact one."""
@@ -127,7 +127,7 @@ def _and3(a, b):
 
 
 def assert_consistent_booleans(res):
-    """The booleans of a result agree with its verdict (DESIGN §4)."""
+    """The booleans of a result agree with its verdict (docs/contracts.md)."""
     assert res.verdict in VERDICTS
     for b in (res.grasp, res.caged, res.soft_deformation, res.interference):
         assert b is None or isinstance(b, bool)
@@ -186,10 +186,10 @@ def assert_matches_oracle(res, orc, scene, check_escape=True):
         assert abs(res.escape_clearance - orc["escape"]) <= tol, (res.escape_clearance, orc["escape"], tol)
 
 
-# --- the ORACLES.md example numbers ------------------------------------------------------------
+# --- the docs/oracles.md example numbers ------------------------------------------------------------
 
 def test_oracle_example_thresholds():
-    """ORACLES §A example: interference below 0.15, grasp to 0.17, cage_only to 0.1732."""
+    """docs/oracles.md §A example: interference below 0.15, grasp to 0.17, cage_only to 0.1732."""
     assert A_R + A_r == pytest.approx(0.15)
     assert A_R + A_r + A_s == pytest.approx(0.17)
     assert (A_R + A_r) / math.sin(math.pi / 3) == pytest.approx(0.1732, abs=1e-4)
@@ -287,7 +287,7 @@ def test_gripper_other_dimensions(w, t, p, R, pp):
     (0.053, 0.030, "grasp"),      # H - pp = 0.024 < 2R and pp > y_max - R = 0.0264: no room left
     (0.053, 0.010, "cage_only"),  # H - pp = 0.044 > 2R: room between palm pad and tips
     # H - pp = 0.038 < 2R, yet the disc can rise into the tip gap (centre up to y = 0.0464), clear of
-    # the palm pad: ORACLES' "H - pp < 2R" over-claims here; the exact answer is cage_only
+    # the palm pad: the simple "H - pp < 2R" over-claims here; the exact answer is cage_only
     (0.053, 0.016, "cage_only"),
     (0.045, 0.016, "grasp"),      # both soft reasons at once
 ])
@@ -301,7 +301,7 @@ def test_gripper_palm_pad(w, pp, expected):
 
 
 def test_disc_robots_example_ranges():
-    """One point inside each range of the ORACLES §A example (n = 3), certain and right."""
+    """One point inside each range of the docs/oracles.md §A example (n = 3), certain and right."""
     got = {rho: check(scene_disc_robots(3, rho)).verdict for rho in (0.14, 0.16, 0.19)}
     assert got == {0.14: "interference", 0.16: "grasp", 0.19: "not_caged"}
     # the cage_only band 0.17 <= rho < 0.1732 lies within 3 % of two thresholds: never wrong

@@ -57,7 +57,7 @@ def test_translation_tolerance_of_a_disc_in_the_gripper(width, pose):
 
 
 def test_disc_robots_tolerance_matches_the_closed_form():
-    """ORACLES A: a disc of radius R among n robots of radius r on a circle of radius ρ = spread; it
+    """docs/oracles.md §A: a disc of radius R among n robots of radius r on a circle of radius ρ = spread; it
     touches a rigid robot after moving ρ − r − R (towards one robot)."""
     n, r_robot, s, rad = 3, 0.10, 0.02, 0.05
     for spread in (0.155, 0.165):
@@ -102,7 +102,7 @@ def test_tolerance_is_only_reported_for_grasps(tmp_path):
 
 @pytest.mark.parametrize("width", [0.043, 0.047])
 def test_minimum_pad_thickness_brackets_the_closed_form(width):
-    """ORACLES B: the pads must reach every pose of the cage: soft iff p > (w − 2R)/2. The certified
+    """docs/oracles.md §B: the pads must reach every pose of the cage: soft iff p > (w − 2R)/2. The certified
     bisection's bracket contains it, and the returned thickness is a certain grasp."""
     from cagejax.robustness import minimum_soft_thickness
     scene = gripper_disc(width, res=(128, 128, 64))
@@ -117,7 +117,7 @@ def test_minimum_pad_thickness_brackets_the_closed_form(width):
 
 
 def test_minimum_ring_thickness_of_disc_robots():
-    """ORACLES A: soft iff ρ < R + r + s, so s_min = ρ − R − r."""
+    """docs/oracles.md §A: soft iff ρ < R + r + s, so s_min = ρ − R − r."""
     from cagejax.robustness import minimum_soft_thickness
     scene = scene_from_dict({
         "object": {"shape": "disc", "params": {"radius": 0.05}, "pose": [0.0, 0.0, 0.0]},

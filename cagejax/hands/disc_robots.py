@@ -53,7 +53,7 @@ class DiscRobots(Hand):
                           disc_active=jnp.broadcast_to(self.soft_thickness > 0, (self.count,)))
 
     def mujoco_layout(self, open_factor: float) -> dict:
-        """The MJCF layout (DESIGN §2) from the same parameters as the SDF parts (m, hand frame): each
+        """The MJCF layout (docs/contracts.md) from the same parameters as the SDF parts (m, hand frame): each
         robot is a body (3.6 kg, an iRobot Create) on slide joints x and y driven by position actuators,
         its frame at its centre; parts are a rigid ``robot_radius`` disc and the REAL foam ring as a
         soft disc of radius ``robot_radius + soft_thickness`` around it (the soft geom is the ring's

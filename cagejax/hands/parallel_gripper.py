@@ -84,7 +84,7 @@ class ParallelGripper(Hand):
         return Parts.make(boxes=jnp.stack([jnp.stack(r) for r in rows]), box_active=active)
 
     def mujoco_layout(self, open_factor: float) -> dict:
-        """The MJCF layout (DESIGN §2) from the same parameters as the SDF parts, in the hand frame (m):
+        """The MJCF layout (docs/contracts.md) from the same parameters as the SDF parts, in the hand frame (m):
 
         - ``base``: the palm (and the palm pad), on slide joints x and y driven by position actuators
           (the protocol moves the whole hand through it), 0.2 kg;

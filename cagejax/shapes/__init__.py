@@ -1,4 +1,4 @@
-"""The shape library (DESIGN §2). A new shape is one file plus one line in ``SHAPES``."""
+"""The shape library (docs/contracts.md). A new shape is one file plus one line in ``SHAPES``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Bar shapes ``cross``, ``H``, ``L``, ``T``, ``U`` (DESIGN §2): unions of axis-aligned bars of
+"""Bar shapes ``cross``, ``H``, ``L``, ``T``, ``U`` (docs/contracts.md): unions of axis-aligned bars of
 ``thickness`` t in the box ``[-s/2, s/2]²`` (``size`` s), origin at the box centre.
 
 Each stores its bars (for the SDF: the union of exact box SDFs, exact outside and a bound inside,
@@ -80,7 +80,7 @@ def _make(kind: str):
             return val
 
         def mujoco_primitives(self):
-            """MuJoCo decomposition (DESIGN §2): the bars themselves, ``{'type': 'box', 'center': (x, y),
+            """MuJoCo decomposition (docs/contracts.md): the bars themselves, ``{'type': 'box', 'center': (x, y),
             'half': (hx, hy)}`` in m; exact (deviation 0)."""
             return [{"type": "box", "center": (float(r[0]), float(r[1])), "half": (float(r[2]), float(r[3]))}
                     for r in np.asarray(self.bars, np.float64)]

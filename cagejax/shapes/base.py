@@ -1,4 +1,4 @@
-"""The shape contract (DESIGN §2) and the polygon machinery most 2D shapes share.
+"""The shape contract (docs/contracts.md) and the polygon machinery most 2D shapes share.
 
 A shape is a frozen dataclass registered as a pytree: its array fields are leaves, so the engine can
 pass it through ``jit``. Every shape provides
@@ -84,7 +84,7 @@ class PolygonShape(Shape):
         return np.asarray(self.vertices, np.float64)
 
     def mujoco_primitives(self) -> list[dict]:
-        """MuJoCo decomposition (DESIGN §2): convex pieces ``{'type': 'convex', 'vertices': [[x, y], ...]}``
+        """MuJoCo decomposition (docs/contracts.md): convex pieces ``{'type': 'convex', 'vertices': [[x, y], ...]}``
         (m, counter-clockwise) whose union is the polygon: the polygon itself if convex, else the
         triangles of an ear-clipping triangulation. Exact (deviation 0)."""
         v = np.asarray(self.vertices, np.float64)
