@@ -444,7 +444,7 @@ class SparseSettings:
     spacing_steps: int = 6
     max_cells: int = 1_000_000
     max_seconds: float = 60.0
-    burst: int = 2
+    burst: int = 1
 
 
 @dataclasses.dataclass(frozen=True)
