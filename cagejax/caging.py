@@ -569,7 +569,12 @@ def _block_tolerance(geom, grid: Grid, q, hand: int, radius_xy: float, radius_th
 
 
 def check(scene: Scene, keep_fields: bool = True) -> CageResult:
-    """Certified caging-based-grasp check of one scene (see the module docstring)."""
+    """Certified caging-based-grasp check of one scene (see the module docstring). A 3D scene
+    (:class:`cagejax.caging3d.Scene3D`, a sphere) goes to :func:`cagejax.caging3d.check3d` (its result
+    has no C-space fields: ``keep_fields`` is ignored there)."""
+    if getattr(scene, "dimension", 2) == 3:
+        from .caging3d import check3d
+        return check3d(scene)
     return check_many([scene], keep_fields)[0]
 
 

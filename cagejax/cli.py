@@ -113,8 +113,26 @@ def _cmd_check(args) -> int:
     if args.json:
         print(json.dumps(res.to_json()))
     else:
-        print(_summary(scene, res))
+        print(_summary_3d(scene, res) if getattr(scene, "dimension", 2) == 3 else _summary(scene, res))
     return 0
+
+
+def _summary_3d(scene, res) -> str:
+    tri = {True: "yes", False: "no", None: "unknown"}
+    lines = [
+        f"{scene.name}: {res.verdict.upper()}" + (f" (undecided: {', '.join(res.undecided)})" if res.undecided else ""),
+        f"  caged by rigid parts : {tri[res.caged]}",
+        f"  soft parts deform    : {tri[res.soft_deformation]}",
+        f"  interference at q_obj: {tri[res.interference]}",
+        f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)",
+        f"  deformation depth    : {_fmt_len(res.deformation_depth)}",
+        "  capture measure      : " + ("—" if res.capture_measure is None else f"{res.capture_measure:.3e} m³"),
+        f"  cells                : {res.stats['cells_evaluated']} evaluated (root {' x '.join(map(str, res.stats['root_shape']))})",
+        f"  time                 : {res.timings['total_s']:.3f} s",
+    ]
+    if scene.expect and scene.expect != res.verdict:
+        lines.append(f"  note: the config documents the verdict '{scene.expect}'")
+    return "\n".join(lines)
 
 
 def _versions() -> dict:

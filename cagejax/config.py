@@ -11,6 +11,18 @@ Keys (DESIGN §4)::
              sample_spacing: null, max_cells: 16777216}
     sweep:  {width: {start: 0.04, stop: 0.06, num: 21}, pad_thickness: [0.004, 0.006]}   # optional
 
+A 3D object (``object.shape`` in :data:`cagejax.shapes3d.SHAPES_3D`; only the sphere can be checked so
+far) takes a 3D hand (:data:`cagejax.hands3d.HANDS_3D`; the object's dimension decides which
+``primitives`` family is meant) and 3D poses and grid::
+
+    object: {shape: sphere, params: {radius: 0.02}, pose: {pos: [x, y, z], quat: [w, x, y, z]}}
+    hand:   {type: primitives, params: {rigid: [...], soft: [...]}, pose: {pos: [...], quat: [...]}}
+    grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
+             max_cells: 1000000, max_seconds: 60}
+
+(``quat`` optional, unit within 1e-3 and then normalised; ``sweep``, ``verify`` and ``refine`` do not
+exist for 3D objects yet and are refused.)
+
 Every problem raises :class:`ConfigError` (one line: ``FILE: KEY = VALUE: what is allowed``); unknown
 keys are errors, never ignored. ``--set KEY=VALUE`` overrides use dotted keys and YAML values.
 """
@@ -26,7 +38,9 @@ import yaml
 
 from .caging import VERDICTS, GridSpec, Scene, available_memory, finest_cells, memory_estimate, prepare, target_grid
 from .hands import HANDS
+from .hands3d import HANDS_3D
 from .shapes import SHAPES
+from .shapes3d import SHAPES_3D
 from .spec import ParamError
 
 
@@ -196,13 +210,19 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
     _mapping(source, "", data, _TOP)
     obj = _mapping(source, "object", data.get("object"), _OBJECT)
     hand = _mapping(source, "hand", data.get("hand"), _HAND)
+    if obj.get("shape") in SHAPES_3D:         # the object's dimension decides (both have a primitives hand)
+        return _scene_3d(data, source, name, obj, hand)
     grid = _mapping(source, "grid", data.get("grid"), _GRID)
 
     shape_name = obj.get("shape")
     if shape_name not in SHAPES:
-        raise ConfigError(source, "object.shape", shape_name, f"unknown shape; allowed: {', '.join(SHAPES)}")
+        raise ConfigError(source, "object.shape", shape_name,
+                          f"unknown shape; allowed: {', '.join(SHAPES)} (2D), {', '.join(SHAPES_3D)} (3D)")
     hand_name = hand.get("type")
     if hand_name not in HANDS:
+        if hand_name in HANDS_3D:
+            raise ConfigError(source, "hand.type", hand_name, f"a 3D hand cannot hold the 2D object {shape_name!r}; "
+                              f"2D hands: {', '.join(HANDS)}")
         raise ConfigError(source, "hand.type", hand_name, f"unknown hand; allowed: {', '.join(HANDS)}")
     try:
         params = obj.get("params")
@@ -262,6 +282,112 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
         raise ConfigError(source, "object.pose", list(scene.pose),
                           f"outside the grid around the hand: x in [{lo[0]:.4g}, {hi[0]:.4g}], "
                           f"y in [{lo[1]:.4g}, {hi[1]:.4g}] (m, hand frame)")
+    return scene
+
+
+_TOP_3D = {"name", "description", "expect", "object", "hand", "grid"}
+_GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds"}
+QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
+
+
+def _pose_3d(source, key, value, default):
+    """A 3D pose ``{pos: [x, y, z], quat: [w, x, y, z]}`` as the 7-tuple ``(x, y, z, w, qx, qy, qz)``
+    (m; MuJoCo's quaternion order). ``quat`` may be omitted (identity); it must be finite and unit
+    within :data:`QUAT_UNIT_TOLERANCE`, and is then normalised (``q`` and ``−q`` are the same pose)."""
+    if value is None:
+        return default
+    if not isinstance(value, dict):
+        raise ConfigError(source, key, value, "must be a mapping {pos: [x, y, z], quat: [w, x, y, z]} (m, unit quaternion)")
+    _mapping(source, key, value, {"pos", "quat"})
+
+    def numbers(k, v, n, what):
+        if not (isinstance(v, (list, tuple)) and len(v) == n and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+            raise ConfigError(source, f"{key}.{k}", v, f"must be {what}")
+        return [float(x) for x in v]
+
+    if "pos" not in value:
+        raise ConfigError(source, f"{key}.pos", None, "is required: [x, y, z] (m, hand frame)")
+    pos = numbers("pos", value["pos"], 3, "[x, y, z]: three finite numbers (m)")
+    quat = numbers("quat", value.get("quat", [1.0, 0.0, 0.0, 0.0]), 4, "[w, x, y, z]: four finite numbers (a unit "
+                   "quaternion, MuJoCo order)")
+    norm = math.sqrt(sum(x * x for x in quat))
+    if not abs(norm - 1.0) <= QUAT_UNIT_TOLERANCE:
+        raise ConfigError(source, f"{key}.quat", value["quat"] if "quat" in value else quat,
+                          f"must be a unit quaternion [w, x, y, z] (norm within {QUAT_UNIT_TOLERANCE:g} of 1; "
+                          f"this one has norm {norm:.6g})")
+    return tuple(pos) + tuple(x / norm for x in quat)
+
+
+def _grid_3d(source, g: dict):
+    from .caging3d import GridSpec3D
+    d = GridSpec3D()
+    levels = _int(source, "grid.coarse_levels", g.get("coarse_levels", d.coarse_levels), 0)
+    res = g.get("resolution", list(d.resolution))
+    f = 2 ** levels
+    if not (isinstance(res, (list, tuple)) and len(res) == 3 and all(
+            isinstance(n, int) and not isinstance(n, bool) and n >= 4 * f and n % f == 0 for n in res)):
+        raise ConfigError(source, "grid.resolution", res,
+                          f"must be [nx, ny, nz]: multiples of 2^coarse_levels = {f} and >= {4 * f}")
+    out = {}
+    for k in ("tolerance", "max_seconds"):
+        v = g.get(k, getattr(d, k))
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
+            raise ConfigError(source, f"grid.{k}", v, "must be a positive, finite number"
+                              + (" (m)" if k == "tolerance" else " (s)"))
+        out[k] = float(v)
+    return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
+                      max_refinements=_int(source, "grid.max_refinements", g.get("max_refinements", d.max_refinements), 0),
+                      max_cells=_int(source, "grid.max_cells", g.get("max_cells", d.max_cells), 1024), **out)
+
+
+def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
+    """The :class:`~cagejax.caging3d.Scene3D` of a config whose object is a 3D shape. Certified 3D
+    checks exist for the sphere only (its rotations do not matter); other 3D shapes, 2D hands, and the
+    keys of pipelines that do not exist in 3D yet (sweep, verify, refine) are refused."""
+    from .caging3d import SUPPORTED_SHAPES, Scene3D, box_contains
+    for k in data:
+        if k not in _TOP_3D:
+            raise ConfigError(source, k, data[k], f"not available for a 3D object yet; allowed: {', '.join(sorted(_TOP_3D))}")
+    shape_name = obj.get("shape")
+    if shape_name not in SUPPORTED_SHAPES:
+        raise ConfigError(source, "object.shape", shape_name, "certified 3D checks currently support the sphere only "
+                          f"(allowed: {', '.join(SUPPORTED_SHAPES)}; the other 3D shapes need rotation cells)")
+    hand_name = hand.get("type")
+    if hand_name not in HANDS_3D:
+        if hand_name in HANDS:
+            raise ConfigError(source, "hand.type", hand_name, f"a 2D hand cannot hold the 3D object {shape_name!r}; "
+                              f"3D hands: {', '.join(HANDS_3D)}")
+        raise ConfigError(source, "hand.type", hand_name, f"unknown 3D hand; allowed: {', '.join(HANDS_3D)}")
+    grid = _mapping(source, "grid", data.get("grid"), _GRID_3D)
+    try:
+        params = obj.get("params")
+        if params is not None and not isinstance(params, dict):
+            raise ParamError("params", params, "must be a mapping of shape parameters")
+        shape = SHAPES_3D[shape_name].from_params(params, prefix="object.params.")
+        hparams = hand.get("params")
+        if hparams is not None and not isinstance(hparams, dict):
+            raise ParamError("hand.params", hparams, "must be a mapping of hand parameters")
+        hand_obj = HANDS_3D[hand_name].from_params(hparams, prefix="hand.params.")
+    except ParamError as e:
+        key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
+        raise ConfigError(source, key, e.value, e.allowed) from None
+    expect = data.get("expect")
+    if expect is not None and expect not in VERDICTS:
+        raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
+    if "pose" not in obj:
+        raise ConfigError(source, "object.pose", None, "is required: {pos: [x, y, z], quat: [w, x, y, z]} of the "
+                          "object in the hand frame")
+    pose = _pose_3d(source, "object.pose", obj["pose"], None)
+    hand_pose = _pose_3d(source, "hand.pose", hand.get("pose"), (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    if max(abs(v) for v in hand_pose[:3]) > MAX_HAND_OFFSET:
+        raise ConfigError(source, "hand.pose.pos", list(hand_pose[:3]), f"|x|, |y| and |z| must be at most "
+                          f"{MAX_HAND_OFFSET:g} m (a unit mistake?)")
+    scene = Scene3D(shape=shape, pose=pose, hand=hand_obj, grid=_grid_3d(source, grid), hand_pose=hand_pose,
+                    name=str(data.get("name") or name or "scene"), expect=expect, config=copy.deepcopy(data))
+    if not box_contains(scene, pose[:3]):
+        raise ConfigError(source, "object.pose.pos", list(pose[:3]), "outside the box of translations around the "
+                          "hand (its parts' bounding box grown by the object's circumradius)")
     return scene
 
 

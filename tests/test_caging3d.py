@@ -1,0 +1,211 @@
+"""Certified 3D checks of a sphere (C-space = translations) through the user path: closed forms of
+docs/oracles.md (the sphere in a shell with a hole; the birdcage, whose answer is the disc-robot closed
+form), invariances, the CLI's JSON and the one-line errors of bad 3D input."""
+
+from __future__ import annotations
+
+import json
+import math
+import numpy as np
+import pytest
+import yaml
+
+import cagejax
+from cagejax.cli import main
+from cagejax.config import ConfigError, scene_from_dict
+
+
+def _box(center, half):
+    return {"box": {"center": [float(v) for v in center], "half_size": [float(v) for v in half]}}
+
+
+def shell_config(a, s=0.0, A=0.03, w=0.004, R=0.012, shift=(0.0, 0.0, 0.0), swap_xy=False, quat=None):
+    """A closed cubic shell of rigid plates (inner half-size A, wall w) with a square hole of side a in
+    the wall x = +A..A+w, optionally lined inside with soft plates s thick, and a sphere of radius R at
+    its centre; everything translated by ``shift`` (and with x and y exchanged, a rotation of hand and
+    object together up to a reflection, with ``swap_xy``)."""
+    c, o, h = A + w / 2, A + w, a / 2
+    rigid = [_box((-c, 0, 0), (w / 2, o, o)), _box((0, c, 0), (A, w / 2, o)), _box((0, -c, 0), (A, w / 2, o)),
+             _box((0, 0, c), (A, A, w / 2)), _box((0, 0, -c), (A, A, w / 2)),
+             _box((c, (h + A) / 2, 0), (w / 2, (A - h) / 2, A)), _box((c, -(h + A) / 2, 0), (w / 2, (A - h) / 2, A)),
+             _box((c, 0, (h + A) / 2), (w / 2, h, (A - h) / 2)), _box((c, 0, -(h + A) / 2), (w / 2, h, (A - h) / 2))]
+    soft = []
+    if s:
+        m = A - s / 2
+        soft = [_box((-m, 0, 0), (s / 2, A, A)), _box((m, 0, 0), (s / 2, A, A)), _box((0, m, 0), (A, s / 2, A)),
+                _box((0, -m, 0), (A, s / 2, A)), _box((0, 0, m), (A, A, s / 2)), _box((0, 0, -m), (A, A, s / 2))]
+
+    def place(entry):
+        b = entry["box"]
+        ctr, half = list(b["center"]), list(b["half_size"])
+        if swap_xy:
+            ctr[0], ctr[1], half[0], half[1] = ctr[1], ctr[0], half[1], half[0]
+        return _box(np.add(ctr, shift), half)
+
+    pose = {"pos": [float(v) for v in shift]}
+    if quat is not None:
+        pose["quat"] = quat
+    return {"object": {"shape": "sphere", "params": {"radius": R}, "pose": pose},
+            "hand": {"type": "primitives", "params": {"rigid": [place(e) for e in rigid],
+                                                      "soft": [place(e) for e in soft]}},
+            "grid": {"resolution": [64, 64, 64]}}
+
+
+def birdcage_config(rho, n=3, r=0.10, s=0.02, R=0.05, gap=0.01):
+    """n vertical rigid capsules (radius r, soft sleeves s) on a circle of radius rho, between two rigid
+    plates 2(R + gap) apart covering the circle; a sphere of radius R on the axis."""
+    z = R + gap
+    cover = rho + r + s + 0.02
+    rigid = [_box((0, 0, z + 0.005), (cover, cover, 0.005)), _box((0, 0, -z - 0.005), (cover, cover, 0.005))]
+    soft = []
+    for i in range(n):
+        phi = math.pi / 2 + 2 * math.pi * i / n
+        x, y = rho * math.cos(phi), rho * math.sin(phi)
+        rigid.append({"capsule": {"from": [x, y, -z], "to": [x, y, z], "radius": r}})
+        soft.append({"capsule": {"from": [x, y, -z], "to": [x, y, z], "radius": r + s}})
+    return {"object": {"shape": "sphere", "params": {"radius": R}, "pose": {"pos": [0.0, 0.0, 0.0]}},
+            "hand": {"type": "primitives", "params": {"rigid": rigid, "soft": soft}},
+            "grid": {"resolution": [64, 64, 32]}}
+
+
+def run(cfg):
+    return cagejax.check(scene_from_dict(cfg))
+
+
+@pytest.mark.parametrize("a, s, verdict", [(0.022, 0.0, "cage_only"), (0.026, 0.0, "not_caged"),
+                                           (0.022, 0.02, "grasp"), (0.026, 0.02, "not_caged")])
+def test_sphere_in_shell_with_hole(a, s, verdict):
+    res = run(shell_config(a, s))
+    assert res.verdict == verdict
+    assert res.interference is False
+    lo, hi = res.escape_clearance_bounds
+    # closed form: the escape clearance is a/2 − R (the sphere's centre through the hole's centre)
+    assert lo <= a / 2 - 0.012 + 1e-6 and a / 2 - 0.012 - 1e-6 <= hi
+    if verdict == "not_caged":
+        w = res.witness
+        assert w is not None and np.allclose(w[0], 0.0, atol=0.01) and w[-1][0] > 0.03 + 0.004 + 0.012
+        assert res.capture_measure is None
+    else:
+        # the centre's free region: the cube |x|, |y|, |z| < A − R, plus a little room in the hole
+        assert 0.036 ** 3 < res.capture_measure < 1.25 * 0.036 ** 3
+    if s:
+        d_lo, d_hi = res.deformation_depth_bounds
+        if verdict == "grasp":
+            assert d_lo > 0 and d_lo <= 0.012 - (0.03 - 0.02) + 1e-6 <= d_hi
+            assert res.grasp is True
+
+
+@pytest.mark.parametrize("rho, verdict", [(0.14, "interference"), (0.16, "grasp"), (0.1716, "cage_only"),
+                                          (0.18, "not_caged")])
+def test_birdcage_matches_disc_robot_closed_form(rho, verdict):
+    # the disc-robot closed form, n = 3: interference iff rho − r < R (rho < 0.15); soft iff rho − (r + s) < R
+    # (rho < 0.17); caged iff the gap 2 rho sin(pi/3) − 2r < 2R (rho < 0.1732)
+    res = run(birdcage_config(rho))
+    assert res.verdict == verdict, res.to_json()
+
+
+@pytest.mark.parametrize("make, truth", [(lambda: shell_config(0.0238), "cage_only"),
+                                         (lambda: shell_config(0.0242), "not_caged"),
+                                         (lambda: birdcage_config(0.1698), "grasp"),
+                                         (lambda: birdcage_config(0.1702), "cage_only"),
+                                         (lambda: birdcage_config(0.1728), "cage_only"),
+                                         (lambda: birdcage_config(0.1736), "not_caged")])
+def test_near_thresholds_never_wrong(make, truth):
+    # 0.2 mm (shell) / 0.2-0.4 mm (birdcage) from a threshold, with a small cell cap: the answer is the
+    # truth or unknown (naming the open condition), never another certain verdict
+    cfg = make()
+    cfg["grid"]["max_cells"] = 40000
+    res = run(cfg)
+    assert res.verdict in (truth, "unknown"), res.to_json()
+    if res.verdict == "unknown":
+        assert res.undecided and res.stats.get("stopped")
+
+
+def test_moving_hand_and_object_together_changes_no_verdict():
+    base = run(shell_config(0.022, 0.02))
+    for kw in ({"shift": (0.013, -0.021, 0.007)}, {"swap_xy": True}):
+        moved = run(shell_config(0.022, 0.02, **kw))
+        assert moved.verdict == base.verdict == "grasp"
+        assert moved.capture_measure == pytest.approx(base.capture_measure, rel=0.1)
+    out = run(shell_config(0.026, swap_xy=True, shift=(0.0, 0.01, 0.0)))
+    assert out.verdict == "not_caged"
+    assert out.witness[-1][1] > 0.01 + 0.03          # it leaves through the hole, now in the wall y = +A..A+w
+    cfg = shell_config(0.022, 0.02)
+    cfg["hand"]["pose"] = {"pos": [1.0, -2.0, 0.5], "quat": [0.5, 0.5, 0.5, 0.5]}
+    placed = run(cfg)
+    assert placed.verdict == "grasp" and placed.escape_clearance == base.escape_clearance
+
+
+def test_orientation_and_q_vs_minus_q():
+    q = [0.8, 0.0, 0.6, 0.0]
+    a = run(shell_config(0.022, 0.02, quat=q))
+    b = run(shell_config(0.022, 0.02, quat=[-v for v in q]))
+    c = run(shell_config(0.022, 0.02))
+    assert a.verdict == b.verdict == c.verdict == "grasp"
+    assert a.escape_clearance == b.escape_clearance == c.escape_clearance
+    assert a.deformation_depth_bounds == b.deformation_depth_bounds == c.deformation_depth_bounds
+
+
+def test_cli_check_json(tmp_path, capsys):
+    path = tmp_path / "sphere_in_shell.yaml"
+    cfg = shell_config(0.022, 0.02)
+    cfg["expect"] = "grasp"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["check", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["verdict"] == "grasp" and d["grasp"] is True and d["caged"] is True
+    assert d["soft_deformation"] is True and d["interference"] is False
+    assert d["escape_clearance_bounds"][1] < 0 and d["deformation_depth_bounds"][0] > 0
+    assert d["capture_measure_unit"] == "m^3" and d["capture_measure"] > 0
+    assert d["cells_evaluated"] > 0 and d["sdf_evaluations"] > 0 and d["resolution"] == [64, 64, 64]
+    assert "total_s" in d["timings"]
+
+
+def _error(cfg):
+    with pytest.raises(ConfigError) as e:
+        scene_from_dict(cfg, source="c.yaml")
+    return e.value
+
+
+@pytest.mark.parametrize("quat", [[0, 0, 0, 0], [1, 0, 0, float("nan")], [2, 0, 0, 0], [1, 0, 0]])
+def test_bad_quaternion(quat):
+    err = _error(shell_config(0.022, quat=quat))
+    assert err.key == "object.pose.quat" and "\n" not in str(err)
+
+
+def test_unit_within_tolerance_is_normalised():
+    scene = scene_from_dict(shell_config(0.022, quat=[1.0005, 0, 0, 0]))
+    assert scene.pose[3:] == (1.0, 0.0, 0.0, 0.0)
+
+
+def test_hand_and_object_dimensions_must_agree():
+    cfg = shell_config(0.022)
+    cfg["hand"] = {"type": "parallel_gripper", "params": {}}
+    err = _error(cfg)
+    assert err.key == "hand.type" and "2D hand" in str(err)
+    cfg = {"object": {"shape": "disc", "params": {"radius": 0.01}, "pose": [0, 0, 0]},
+           "hand": {"type": "u_gripper", "params": {}}}
+    err = _error(cfg)
+    assert err.key == "hand.type" and "3D hand" in str(err)
+
+
+@pytest.mark.parametrize("shape, params", [("cuboid", {"size": [0.02, 0.02, 0.02]}), ("torus", {})])
+def test_non_sphere_3d_object_refused(shape, params):
+    cfg = shell_config(0.022)
+    cfg["object"].update(shape=shape, params=params)
+    err = _error(cfg)
+    assert err.key == "object.shape" and "sphere only" in str(err) and "\n" not in str(err)
+
+
+def test_cli_errors_exit_2(tmp_path, capsys):
+    for name, mutate in (("zero_quat", lambda c: c["object"]["pose"].update(quat=[0, 0, 0, 0])),
+                         ("cuboid", lambda c: c["object"].update(shape="cuboid", params={"size": [0.02] * 3}))):
+        cfg = shell_config(0.022)
+        mutate(cfg)
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        assert main(["check", str(path), "--json"]) == 2
+        out = capsys.readouterr()
+        lines = out.err.strip().splitlines()
+        assert out.out == "" and len(lines) == 1, out
+        assert ("object.pose.quat" if name == "zero_quat" else "object.shape") in lines[0]
