@@ -26,7 +26,7 @@ Pipeline of :func:`check3d` (hand frame throughout; the certificate of the 2D sp
 
 Intervals and measures as in 2D: the escape clearance between the bottlenecks of the lower and the
 upper field (caged iff negative), the deformation depth between ``-max_{K⁺} upper'`` and
-``-max_{K⁻} lower'`` (soft iff positive); ``capture_measure`` is the volume (m³) of the nominal
+``-max lower'`` over ``K⁻`` and the zero-size cell at ``q_obj`` (soft iff positive); ``capture_measure`` is the volume (m³) of the nominal
 ``ICS(q_obj)`` (translations only: a sphere has no rotation to count).
 
 **Poses.** ``Scene3D.pose`` = ``(x, y, z, qw, qx, qy, qz)``: the object's centre (m) and unit
@@ -251,6 +251,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
     eng.cells += 1
     eng.sdf += _cl3.sdf_evaluations_per_config(eng.geom)
     lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
+    lo_soft_q = float(b[LOWER_S, 0])         # c'(q_obj) >= this: q_obj's own lower bound on max c'
     interference = True if hi_q < 0 else (False if lo_q > 0 else None)
     interference_bounds = [lo_q, hi_q]
     stopped = None
@@ -306,6 +307,8 @@ def check3d(scene: Scene3D) -> CageResult3D:
         inner = kov & ~far
         hi_m = float(np.max(b[inner, UPPER_S], initial=-np.inf)) if not reach_over else math.inf
         lo_m = float(np.max(b[k_under, LOWER_S], initial=-np.inf))
+        if interference is False:            # q_obj itself lies in its component of Cfree
+            lo_m = max(lo_m, lo_soft_q)
         depth_bounds = [-hi_m, -lo_m]
         if soft is None and caged is not False:
             if hi_m < 0:

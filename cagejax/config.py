@@ -20,8 +20,9 @@ far) takes a 3D hand (:data:`cagejax.hands3d.HANDS_3D`; the object's dimension d
     grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
              max_cells: 1000000, max_seconds: 60}
 
-(``quat`` optional, unit within 1e-3 and then normalised; ``sweep``, ``verify`` and ``refine`` do not
-exist for 3D objects yet and are refused.)
+(``quat`` optional, unit within 1e-3 and then normalised; a ``sweep`` of the hand family's scalar
+parameters is validated, but sweeps of 3D objects do not run yet (``load_sweep`` refuses them);
+``verify`` and ``refine`` are refused.)
 
 Every problem raises :class:`ConfigError` (one line: ``FILE: KEY = VALUE: what is allowed``); unknown
 keys are errors, never ignored. ``--set KEY=VALUE`` overrides use dotted keys and YAML values.
@@ -285,7 +286,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
     return scene
 
 
-_TOP_3D = {"name", "description", "expect", "object", "hand", "grid"}
+_TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep"}
 _GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds"}
 QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
 
@@ -372,6 +373,12 @@ def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
     except ParamError as e:
         key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
         raise ConfigError(source, key, e.value, e.allowed) from None
+    if "sweep" in data:                       # validated (a typo never passes), though 3D sweeps do not run yet
+        from .sweep import parse_sweep
+        try:
+            parse_sweep(data["sweep"], type(hand_obj))
+        except ParamError as e:
+            raise ConfigError(source, e.key, e.value, e.allowed) from None
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
@@ -430,6 +437,9 @@ def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None 
     data = apply_overrides(read(path), overrides or [], path)
     stem = os.path.splitext(os.path.basename(path))[0]
     scene = scene_from_dict(data, source=path, name=stem)
+    if getattr(scene, "dimension", 2) == 3:
+        raise ConfigError(path, "object.shape", scene.shape.name, "sweeps (and sweep, run, verify) of 3D objects "
+                          "are not available yet; cagejax check decides one 3D configuration")
     if "sweep" not in data:
         raise ConfigError(path, "sweep", None, "is required for a sweep: PARAM: {start, stop, num} or [values]")
     try:

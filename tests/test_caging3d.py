@@ -91,7 +91,8 @@ def test_sphere_in_shell_with_hole(a, s, verdict):
     if s:
         d_lo, d_hi = res.deformation_depth_bounds
         if verdict == "grasp":
-            assert d_lo > 0 and d_lo <= 0.012 - (0.03 - 0.02) + 1e-6 <= d_hi
+            t = 0.012 - (0.03 - 0.02)
+            assert 0 < d_lo <= t + 1e-6 and t - 1e-6 <= d_hi
             assert res.grasp is True
 
 
@@ -209,3 +210,25 @@ def test_cli_errors_exit_2(tmp_path, capsys):
         lines = out.err.strip().splitlines()
         assert out.out == "" and len(lines) == 1, out
         assert ("object.pose.quat" if name == "zero_quat" else "object.shape") in lines[0]
+
+
+def test_sweep_key_validated_but_3d_sweeps_refused(tmp_path, capsys):
+    path = tmp_path / "sphere_u.yaml"
+    data = {"object": {"shape": "sphere", "params": {"radius": 0.025}, "pose": {"pos": [0, 0, -0.032]}},
+            "hand": {"type": "u_gripper", "params": {"fingers": 4, "width": 0.061, "finger_length": 0.06,
+                                                     "prong_length": 0.025, "side_offset": 0.0305}},
+            "sweep": {"widht": [0.06, 0.07]}}
+    err = _error(data)
+    assert err.key == "sweep.widht"
+    data["sweep"] = {"width": [0.06, 0.07]}
+    path.write_text(yaml.safe_dump(data))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "3D" in err[0]
+    assert main(["check", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["verdict"] == "grasp"
+    # the depth interval is certified on both sides: q_obj bounds max c' from below
+    lo, hi = d["deformation_depth_bounds"]
+    t = 0.032 - 0.0305
+    assert 0 < lo <= t + 1e-6 and t - 1e-6 <= hi
