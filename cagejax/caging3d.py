@@ -26,8 +26,9 @@ Pipeline of :func:`check3d` (hand frame throughout; the certificate of the 2D sp
 
 Intervals and measures as in 2D: the escape clearance between the bottlenecks of the lower and the
 upper field (caged iff negative), the deformation depth between ``-max_{K⁺} upper'`` and
-``-max lower'`` over ``K⁻`` and the zero-size cell at ``q_obj`` (soft iff positive); ``capture_measure`` is the volume (m³) of the nominal
-``ICS(q_obj)`` (translations only: a sphere has no rotation to count).
+``-max lower'`` over ``K⁻`` and the zero-size cell at ``q_obj`` (soft iff positive);
+``capture_measure`` is the volume (m³) of the nominal ``ICS(q_obj)`` (translations only: a sphere has
+no rotation to count).
 
 **Poses.** ``Scene3D.pose`` = ``(x, y, z, qw, qx, qy, qz)``: the object's centre (m) and unit
 quaternion (MuJoCo order) in the hand frame; ``hand_pose`` the same for the hand in the world. The

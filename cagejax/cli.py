@@ -127,7 +127,8 @@ def _summary_3d(scene, res) -> str:
         f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)",
         f"  deformation depth    : {_fmt_len(res.deformation_depth)}",
         "  capture measure      : " + ("—" if res.capture_measure is None else f"{res.capture_measure:.3e} m³"),
-        f"  cells                : {res.stats['cells_evaluated']} evaluated (root {' x '.join(map(str, res.stats['root_shape']))})",
+        f"  cells                : {res.stats['cells_evaluated']} evaluated"
+        f" (root {' x '.join(map(str, res.stats['root_shape']))})",
         f"  time                 : {res.timings['total_s']:.3f} s",
     ]
     if scene.expect and scene.expect != res.verdict:

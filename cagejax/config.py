@@ -298,7 +298,8 @@ def _pose_3d(source, key, value, default):
     if value is None:
         return default
     if not isinstance(value, dict):
-        raise ConfigError(source, key, value, "must be a mapping {pos: [x, y, z], quat: [w, x, y, z]} (m, unit quaternion)")
+        raise ConfigError(source, key, value,
+                          "must be a mapping {pos: [x, y, z], quat: [w, x, y, z]} (m, unit quaternion)")
     _mapping(source, key, value, {"pos", "quat"})
 
     def numbers(k, v, n, what):
@@ -338,7 +339,8 @@ def _grid_3d(source, g: dict):
                               + (" (m)" if k == "tolerance" else " (s)"))
         out[k] = float(v)
     return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
-                      max_refinements=_int(source, "grid.max_refinements", g.get("max_refinements", d.max_refinements), 0),
+                      max_refinements=_int(source, "grid.max_refinements",
+                                           g.get("max_refinements", d.max_refinements), 0),
                       max_cells=_int(source, "grid.max_cells", g.get("max_cells", d.max_cells), 1024), **out)
 
 
@@ -349,7 +351,8 @@ def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
     from .caging3d import SUPPORTED_SHAPES, Scene3D, box_contains
     for k in data:
         if k not in _TOP_3D:
-            raise ConfigError(source, k, data[k], f"not available for a 3D object yet; allowed: {', '.join(sorted(_TOP_3D))}")
+            raise ConfigError(source, k, data[k],
+                              f"not available for a 3D object yet; allowed: {', '.join(sorted(_TOP_3D))}")
     shape_name = obj.get("shape")
     if shape_name not in SUPPORTED_SHAPES:
         raise ConfigError(source, "object.shape", shape_name, "certified 3D checks currently support the sphere only "

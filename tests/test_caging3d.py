@@ -174,6 +174,24 @@ def test_bad_quaternion(quat):
     assert err.key == "object.pose.quat" and "\n" not in str(err)
 
 
+def test_bad_hand_pose_quaternion():
+    cfg = shell_config(0.022)
+    cfg["hand"]["pose"] = {"pos": [0, 0, 0], "quat": [0, 0, 0, 0]}
+    assert _error(cfg).key == "hand.pose.quat"
+    cfg["hand"]["pose"] = [0, 0, 0]
+    assert _error(cfg).key == "hand.pose"
+
+
+def test_api_refuses_other_3d_shapes():
+    from cagejax.caging3d import Scene3D, UnsupportedShape
+    from cagejax.shapes3d import SHAPES_3D
+    scene = scene_from_dict(shell_config(0.022))
+    cube = scene.replace(shape=SHAPES_3D["cuboid"].from_params({"size": [0.02, 0.02, 0.02]}))
+    assert isinstance(cube, Scene3D)
+    with pytest.raises(UnsupportedShape, match="sphere only"):
+        cagejax.check(cube)
+
+
 def test_unit_within_tolerance_is_normalised():
     scene = scene_from_dict(shell_config(0.022, quat=[1.0005, 0, 0, 0]))
     assert scene.pose[3:] == (1.0, 0.0, 0.0, 0.0)
@@ -227,6 +245,8 @@ def test_sweep_key_validated_but_3d_sweeps_refused(tmp_path, capsys):
     assert len(err) == 1 and "3D" in err[0]
     assert main(["check", str(path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
+    assert main(["check", str(path), "--json", "--set", "hand.params.width=0.1"]) == 0
+    assert json.loads(capsys.readouterr().out)["verdict"] == "not_caged"
     assert d["verdict"] == "grasp"
     # the depth interval is certified on both sides: q_obj bounds max c' from below
     lo, hi = d["deformation_depth_bounds"]
