@@ -182,6 +182,19 @@ def test_bad_hand_pose_quaternion():
     assert _error(cfg).key == "hand.pose"
 
 
+def test_pose_outside_the_box_and_bad_grid():
+    cfg = shell_config(0.022)
+    cfg["object"]["pose"]["pos"] = [1.0, 0.0, 0.0]
+    assert _error(cfg).key == "object.pose.pos"
+    cfg = shell_config(0.022)
+    cfg["grid"] = {"resolution": [64, 64, 30]}
+    assert _error(cfg).key == "grid.resolution"
+    cfg["grid"] = {"tolerance": 0}
+    assert _error(cfg).key == "grid.tolerance"
+    cfg["grid"] = {"sample_spacing": 0.001}
+    assert _error(cfg).key == "grid.sample_spacing"
+
+
 def test_api_refuses_other_3d_shapes():
     from cagejax.caging3d import Scene3D, UnsupportedShape
     from cagejax.shapes3d import SHAPES_3D
