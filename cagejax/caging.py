@@ -1,4 +1,4 @@
-"""The caging-based-grasp check (DESIGN §1, paper eqs. 4–10) with certified three-valued verdicts.
+"""The caging-based-grasp check (docs/conditions.md, paper eqs. 4–10) with certified three-valued verdicts.
 
 Pipeline of :func:`check`:
 
@@ -158,7 +158,7 @@ class CageResult:
     pose_tolerance_ball: float | None = None          # m, in the (x, y, ρ·θ) metric
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON object of ``cagejax check --json`` (DESIGN §4). Lengths in m, capture in m²·rad,
+        """The JSON object of ``cagejax check --json`` (docs/contracts.md). Lengths in m, capture in m²·rad,
         the rotation tolerance in rad."""
         d = {k: getattr(self, k) for k in ("verdict", "grasp", "caged", "soft_deformation", "interference",
                                            "escape_clearance", "capture_measure", "deformation_depth",

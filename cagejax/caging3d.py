@@ -49,6 +49,14 @@ from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPE
     _local_focus
 from .shapes3d.base import Shape3D
 
+def _within(value, bounds):
+    """``value`` clipped to the certified interval ``bounds = [lo, hi]`` (None ends are open)."""
+    if value is None or bounds is None:
+        return value
+    lo, hi = bounds
+    return float(min(max(value, -math.inf if lo is None else lo), math.inf if hi is None else hi))
+
+
 SUPPORTED_SHAPES = ("sphere",)       # 3D shapes whose certified check exists: C-space = translations R³
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 
@@ -259,6 +267,8 @@ def check3d(scene: Scene3D) -> CageResult3D:
     rounds = 0
 
     def result(verdict, caged, soft, esc, cap, depth, esc_b, depth_b, undecided, witness=None):
+        # a measure read off cell centres is reported within its certified interval
+        esc, depth = _within(esc, esc_b), _within(depth, depth_b)
         timings["total_s"] = time.perf_counter() - t_start
         timings["clearance_s"] = eng.kernel_s
         t = eng.tree

@@ -1,4 +1,4 @@
-"""Command line (DESIGN §4):
+"""Command line (docs/contracts.md):
 
 - ``cagejax check CONFIG [--set KEY=VALUE ...] [--json]`` — one configuration;
 - ``cagejax sweep CONFIG [--set ...] [--out DIR] [--overwrite] [--quiet] [--chunk N] [--distributed]`` — the

@@ -1,6 +1,6 @@
 """YAML configs → :class:`~cagejax.caging.Scene`, with validation that names file, key and value.
 
-Keys (DESIGN §4)::
+Keys (docs/contracts.md)::
 
     name: fig4_cross_parallel_gripper     # optional; default: the file's stem
     description: free text                # optional
