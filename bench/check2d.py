@@ -17,7 +17,9 @@ cache disabled, nothing jitted yet) measures:
   in GFLOP/s (flops counted from its jaxpr, checked against a hand count: see ``FLOPS_PER_BOX``), and
   its ratio to the fused float32 peak: the best compute-bound throughput seen in the run (by the parent
   or by any worker, each of which measures it again right before the kernel, under the same load);
-- **peak memory**: ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` of the worker at its end.
+- **peak memory**: ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` of the worker at its end;
+- **the sparse engine** on the same scene (:func:`sparse_measurements`): warm median and its ratio to the
+  dense check's, verdict, cells and SDF evaluations against a dense grid of the same finest cells.
 
 The parent process measures the machine's fused float32 throughput (a jitted ``x * a + b``):
 *memory-bound* — one multiply-add per element over 64 MB, in place (a donated buffer: without it the
@@ -281,6 +283,7 @@ def worker(path: str, resolution: list[int], repeats: int) -> dict:
     kern["fraction_of_adjacent_peak"] = kern["gflops"] / peak["peak_gflops"]
 
     cells, evals = last.stats["cells_evaluated"], last.stats["sdf_evaluations"]
+    sparse = sparse_measurements(scene, repeats)
     return {
         "config": os.path.splitext(os.path.basename(path))[0], "path": path,
         "verdict": first.verdict, "verdicts": sorted({first.verdict, *(r.verdict for _, r in runs)}),
@@ -297,10 +300,41 @@ def worker(path: str, resolution: list[int], repeats: int) -> dict:
         "fill_passes": last.stats.get("fill_passes"),
         "cells_s": cells / clear_med if clear_med > 0 else None,
         "sdf_evals_s": evals / clear_med if clear_med > 0 else None,
-        "kernel": kern, "worker_peak": peak,
+        "kernel": kern, "worker_peak": peak, "sparse": sparse,
         "rss_after_checks_mib": rss_checks,
         "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
+
+
+def sparse_measurements(scene, repeats: int) -> dict:
+    """The sparse engine (:func:`cagejax.cspace.sparse.check_sparse`) on the same scene: its first call,
+    warm median of ``repeats`` calls, verdict, cells and SDF evaluations, and the same counts for a
+    dense grid of the sparse run's finest cells over the whole box (``root_shape · 2^max_level`` cells
+    per axis, each evaluated once at the coarsest sample spacing: a lower bound on the dense work)."""
+    import math
+
+    from cagejax.cspace import clearance as cl
+    from cagejax.cspace.sparse import check_sparse
+    from cagejax.caging import prepare
+
+    t0 = time.perf_counter()
+    first = check_sparse(scene)
+    first_s = time.perf_counter() - t0
+    warm, last = [], first
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        last = check_sparse(scene)
+        warm.append(time.perf_counter() - t0)
+    st = last.stats
+    finest = [r * 2 ** l for r, l in zip(st["root_shape"], st["max_level"])]
+    dense_cells = math.prod(finest)
+    per_config = cl.sdf_evaluations_per_config(prepare(scene).geom)
+    return {"verdict": last.verdict, "first_s": first_s, "warm_median_s": statistics.median(warm),
+            "cells_evaluated": st["cells_evaluated"], "sdf_evaluations": st["sdf_evaluations"],
+            "finest_grid": finest, "dense_cells_same_finest": dense_cells,
+            "dense_sdf_evaluations_same_finest": dense_cells * per_config,
+            "cell_fraction": st["cells_evaluated"] / dense_cells,
+            "sdf_fraction": st["sdf_evaluations"] / (dense_cells * per_config), "stopped": st.get("stopped")}
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -371,6 +405,30 @@ def table(rows: list[dict]) -> str:
     errors = [f"  {r['config']}: {r['error']}" for r in rows if "error" in r]
     return "\n".join([line(head), line(["-" * w for w in widths])] + [line(b) for b in body]
                      + (["errors:"] + errors if errors else []))
+
+
+def sparse_table(rows: list[dict]) -> str:
+    """The sparse engine beside the dense one, per config (same scene, same process, same load)."""
+    head = ["config", "dense verdict", "sparse verdict", "dense warm s", "sparse warm s", "sparse/dense",
+            "sparse cells", "dense cells (same finest)", "cells %", "sparse SDF ev", "dense SDF ev (same finest)",
+            "SDF ev %"]
+    body = []
+    for r in rows:
+        if "error" in r:
+            continue
+        sp = r["sparse"]
+        body.append([r["config"], r["verdict"], sp["verdict"], f"{r['warm_median_s']:.3f}",
+                     f"{sp['warm_median_s']:.3f}", f"{sp['warm_median_s'] / r['warm_median_s']:.2f}",
+                     _si(sp["cells_evaluated"]), f"{_si(sp['dense_cells_same_finest'])} "
+                     f"({'x'.join(map(str, sp['finest_grid']))})", f"{100 * sp['cell_fraction']:.2f}%",
+                     _si(sp["sdf_evaluations"]), _si(sp["dense_sdf_evaluations_same_finest"]),
+                     f"{100 * sp['sdf_fraction']:.2f}%"])
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
+    line = lambda cells: "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)).rstrip()  # noqa: E731
+    ratios = [float(b[5]) for b in body]
+    tail = (f"sparse/dense warm time: median {statistics.median(ratios):.2f}, max {max(ratios):.2f} "
+            f"(target <= 1.25; printed, never asserted)") if ratios else "no successful config"
+    return "\n".join([line(head), line(["-" * w for w in widths])] + [line(b) for b in body] + [tail])
 
 
 def summary(rows: list[dict]) -> str:
@@ -469,6 +527,9 @@ def main(argv=None) -> int:
     print(table(rows))
     print()
     print(summary(rows))
+    print()
+    print("sparse engine (cagejax.cspace.sparse, not yet behind cagejax.check) against the dense one:")
+    print(sparse_table(rows))
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (ru_maxrss): largest worker {children:.0f} MiB, this process {self_rss:.0f} MiB "

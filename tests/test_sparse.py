@@ -16,10 +16,12 @@ import os
 import numpy as np
 import pytest
 import scipy.ndimage
+import yaml
 
 from cagejax import GridSpec, check
 from cagejax.config import load_scene, scene_from_dict
 from cagejax.cspace import sparse as sp
+from cagejax.shapes import SHAPES
 from test_oracles import (assert_consistent_booleans, oracle_disc_robots, oracle_gripper,
                           scene_disc_robots, scene_gripper)
 
@@ -269,7 +271,8 @@ def _bounds_consistent(res):
         assert res.soft_deformation == (lo > 0)
 
 
-CONFIG_FILES = sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml"))
+CONFIG_FILES = sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml")
+                      and yaml.safe_load(open(os.path.join(CONFIGS, f)))["object"]["shape"] in SHAPES)  # 2D only
 
 
 @pytest.mark.parametrize("name", CONFIG_FILES)
