@@ -206,6 +206,33 @@ def refine_spec(data: dict | None, source: str = "<config>", hand_cls=None):
         raise ConfigError(source, e.key, e.value, e.allowed) from None
 
 
+def _shape_and_hand(source, obj: dict, hand: dict, shape_cls, hand_cls):
+    """The object's shape and the hand from their ``params`` (ConfigError naming the key)."""
+    try:
+        params = obj.get("params")
+        if params is not None and not isinstance(params, dict):
+            raise ParamError("params", params, "must be a mapping of shape parameters")
+        shape = shape_cls.from_params(params, prefix="object.params.")
+        hparams = hand.get("params")
+        if hparams is not None and not isinstance(hparams, dict):
+            raise ParamError("hand.params", hparams, "must be a mapping of hand parameters")
+        return shape, hand_cls.from_params(hparams, prefix="hand.params.")
+    except ParamError as e:
+        key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
+        raise ConfigError(source, key, e.value, e.allowed) from None
+
+
+def _check_sweep_keys(source, data: dict, hand) -> None:
+    """ConfigError unless the config's ``sweep:`` (if any) names sweepable parameters of ``hand``."""
+    if "sweep" not in data:
+        return
+    from .sweep import parse_sweep
+    try:
+        parse_sweep(data["sweep"], hand)
+    except ParamError as e:
+        raise ConfigError(source, e.key, e.value, e.allowed) from None
+
+
 def scene_from_dict(data: dict, source: str = "<config>", name: str | None = None) -> Scene:
     """Validate a config mapping and build its scene."""
     _mapping(source, "", data, _TOP)
@@ -225,25 +252,8 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
             raise ConfigError(source, "hand.type", hand_name, f"a 3D hand cannot hold the 2D object {shape_name!r}; "
                               f"2D hands: {', '.join(HANDS)}")
         raise ConfigError(source, "hand.type", hand_name, f"unknown hand; allowed: {', '.join(HANDS)}")
-    try:
-        params = obj.get("params")
-        if params is not None and not isinstance(params, dict):
-            raise ParamError("params", params, "must be a mapping of shape parameters")
-        shape = SHAPES[shape_name].from_params(params, prefix="object.params.")
-        hparams = hand.get("params")
-        if hparams is not None and not isinstance(hparams, dict):
-            raise ParamError("hand.params", hparams, "must be a mapping of hand parameters")
-        hand_obj = HANDS[hand_name].from_params(hparams, prefix="hand.params.")
-    except ParamError as e:
-        key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
-        raise ConfigError(source, key, e.value, e.allowed) from None
-
-    if "sweep" in data:                       # checked here too: a typo never passes silently
-        from .sweep import parse_sweep
-        try:
-            parse_sweep(data["sweep"], hand_obj)
-        except ParamError as e:
-            raise ConfigError(source, e.key, e.value, e.allowed) from None
+    shape, hand_obj = _shape_and_hand(source, obj, hand, SHAPES[shape_name], HANDS[hand_name])
+    _check_sweep_keys(source, data, hand_obj)        # checked here too: a typo never passes silently
     if "verify" in data:
         verify_spec(data, source)
     if "refine" in data:
@@ -364,24 +374,8 @@ def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
                               f"3D hands: {', '.join(HANDS_3D)}")
         raise ConfigError(source, "hand.type", hand_name, f"unknown 3D hand; allowed: {', '.join(HANDS_3D)}")
     grid = _mapping(source, "grid", data.get("grid"), _GRID_3D)
-    try:
-        params = obj.get("params")
-        if params is not None and not isinstance(params, dict):
-            raise ParamError("params", params, "must be a mapping of shape parameters")
-        shape = SHAPES_3D[shape_name].from_params(params, prefix="object.params.")
-        hparams = hand.get("params")
-        if hparams is not None and not isinstance(hparams, dict):
-            raise ParamError("hand.params", hparams, "must be a mapping of hand parameters")
-        hand_obj = HANDS_3D[hand_name].from_params(hparams, prefix="hand.params.")
-    except ParamError as e:
-        key = e.key if e.key.startswith(("object.", "hand.")) else f"object.{e.key}"
-        raise ConfigError(source, key, e.value, e.allowed) from None
-    if "sweep" in data:                       # validated (a typo never passes), though 3D sweeps do not run yet
-        from .sweep import parse_sweep
-        try:
-            parse_sweep(data["sweep"], type(hand_obj))
-        except ParamError as e:
-            raise ConfigError(source, e.key, e.value, e.allowed) from None
+    shape, hand_obj = _shape_and_hand(source, obj, hand, SHAPES_3D[shape_name], HANDS_3D[hand_name])
+    _check_sweep_keys(source, data, type(hand_obj))   # validated, though 3D sweeps do not run yet
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
