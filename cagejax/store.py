@@ -104,6 +104,19 @@ def _older_layout(path: str, meta: dict) -> StoreError | None:
                       "run the sweep again with --overwrite")
 
 
+_CREATED_FIRST = {"results.zarr", "done", "config.yaml"}   # what SweepStore.open writes before store.json
+
+
+def _unfinished_creation(path: str) -> bool:
+    """True if ``path`` holds only what an interrupted :meth:`SweepStore.open` leaves behind (the empty
+    arrays, the done folder with no marker, the config, temporary files): safe to create afresh."""
+    names = os.listdir(path)
+    if not all(n in _CREATED_FIRST or n.startswith(".tmp-") for n in names):
+        return False
+    done = os.path.join(path, "done")
+    return not os.path.isdir(done) or not os.listdir(done)
+
+
 def stored_chunk_size(path: str) -> int | None:
     """The chunk size of the sweep stored in ``path`` (None where there is none to resume)."""
     try:
@@ -143,7 +156,9 @@ class SweepStore:
                                  "older cagejax); "
                                  "use another --out directory or pass --overwrite to replace them")
         elif os.path.isdir(path) and os.listdir(path):
-            raise StoreError(f"{path}: exists and is not a cagejax results directory; use another --out directory")
+            if not _unfinished_creation(path):
+                raise StoreError(f"{path}: exists and is not a cagejax results directory; use another --out directory")
+            shutil.rmtree(path)      # a store whose creation was interrupted: no chunk of it was ever written
         if not os.path.exists(meta_path):
             os.makedirs(os.path.join(path, "done"), exist_ok=True)
             text = yaml.safe_dump(config, sort_keys=False)

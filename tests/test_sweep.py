@@ -466,3 +466,24 @@ def test_controls_include_the_nearest_escape_when_the_sweep_has_one():
     ds["verdict"][8:] = VERDICTS.index("cage_only")        # no escape in the sweep: the three nearest
     ctrl = [r for r in pick(ds, k=2, controls=3) if r["role"] == "negative_control"]
     assert [r["width"] for r in ctrl] == [4.0, 5.0, 6.0]
+
+
+def test_a_store_whose_creation_was_interrupted_is_created_afresh(tmp_path):
+    """Killed after the empty arrays but before store.json: the directory holds nothing computed, so
+    the same sweep starts afresh there; anything else in a directory without store.json is refused."""
+    from cagejax.config import load_scene
+    from cagejax.sweep import parse_sweep
+    path = config(tmp_path, {"width": [0.044, 0.047]})
+    scene = load_scene(path)
+    spec = parse_sweep({"width": [0.044, 0.047]}, scene.hand)
+    data = yaml.safe_load(open(path))
+    out = tmp_path / "run"
+    SweepStore.open(str(out), data, spec, 8)
+    os.remove(out / "store.json")                          # as if killed right before it was written
+    store = SweepStore.open(str(out), data, spec, 8)
+    assert (out / "store.json").exists() and store.finished() == set()
+    os.remove(out / "store.json")
+    (out / "notes.txt").write_text("mine")                 # not ours: never removed
+    with pytest.raises(StoreError, match="not a cagejax results directory"):
+        SweepStore.open(str(out), data, spec, 8)
+    assert (out / "notes.txt").exists()
