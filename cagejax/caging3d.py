@@ -45,8 +45,8 @@ import time
 import numpy as np
 
 from .cspace import clearance3d as _cl3
-from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, _Graph, _Tree, \
-    _local_focus
+from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
+    _Graph, _Tree, _local_focus
 from .shapes3d.base import Shape3D
 
 def _within(value, bounds):
@@ -126,39 +126,16 @@ def box_contains(scene: Scene3D, pos) -> bool:
 
 
 @dataclasses.dataclass(frozen=True)
-class CageResult3D:
-    """Result of :func:`check3d`: as :class:`cagejax.caging.CageResult` (lengths in m), with
-    ``capture_measure`` a volume (m³), the certified intervals ``*_bounds`` (``[lo, hi]``, None in
-    JSON where unbounded), ``undecided`` (the open conditions of an ``unknown``) and, for a certain
-    escape, ``witness``: the centres ``[L, 3]`` (m, hand frame) of a chain of face-adjacent, certainly
-    free cells from ``q_obj`` to a distant cell."""
-    verdict: str
-    grasp: bool | None
-    caged: bool | None
-    soft_deformation: bool | None
-    interference: bool | None
-    escape_clearance: float | None
-    capture_measure: float | None
-    deformation_depth: float | None
-    interference_clearance_bounds: list | None
-    escape_clearance_bounds: list | None
-    deformation_depth_bounds: list | None
-    undecided: list
-    resolution: list
-    timings: dict
-    stats: dict
-    witness: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+class CageResult3D(SparseResult):
+    """Result of :func:`check3d`: the sparse engine's result (:class:`cagejax.cspace.sparse.SparseResult`:
+    verdict, conditions, measures in m, certified ``*_bounds``, ``undecided``, ``witness`` as centres
+    ``[L, 3]``, m, hand frame) with ``capture_measure`` a volume (m³) and the requested ``resolution``."""
+    resolution: list = dataclasses.field(default_factory=list)
 
     def to_json(self) -> dict:
-        fin = lambda v: None if v is None or not math.isfinite(v) else float(v)  # noqa: E731
-        d = {k: getattr(self, k) for k in ("verdict", "grasp", "caged", "soft_deformation", "interference",
-                                           "escape_clearance", "capture_measure", "deformation_depth",
-                                           "undecided", "resolution", "timings")}
-        for k in ("interference_clearance_bounds", "escape_clearance_bounds", "deformation_depth_bounds"):
-            v = getattr(self, k)
-            d[k] = None if v is None else [fin(x) for x in v]
+        d = super().to_json()
+        d["resolution"] = self.resolution
         d["capture_measure_unit"] = "m^3"
-        d.update(self.stats)
         return d
 
 
@@ -281,8 +258,8 @@ def check3d(scene: Scene3D) -> CageResult3D:
         if stopped:
             stats["stopped"] = stopped
         return CageResult3D(verdict, _and3(caged, soft), caged, soft, interference, esc, cap, depth,
-                            interference_bounds, esc_b, depth_b, undecided, list(spec.resolution), dict(timings),
-                            stats, witness)
+                            interference_bounds, esc_b, depth_b, undecided, stats, dict(timings), witness,
+                            resolution=list(spec.resolution))
 
     if interference is True:
         return result("interference", False, None, None, None, None, None, None, [])
