@@ -18,14 +18,8 @@ from cagejax.shapes3d.base import DEFAULT_DEVIATION
 from cagejax.sim.model3d import HAND_BODY, build_model_3d
 from cagejax.sim.spec import VerifySpec
 from cagejax.spec import ParamError
+from examples3d import SHAPES    # the tests folder is on sys.path
 
-SHAPES = {"sphere": {"radius": 0.02}, "cuboid": {"size": [0.03, 0.04, 0.05]},
-          "ellipsoid": {"radii": [0.02, 0.025, 0.03]}, "torus": {"major_radius": 0.03, "minor_radius": 0.008},
-          "solid_cylinder": {"radius": 0.02, "height": 0.05},
-          "hollow_cylinder": {"outer_radius": 0.025, "inner_radius": 0.02, "height": 0.05},
-          "dumbbell": {"ball_radius": 0.015, "bar_radius": 0.005, "bar_length": 0.06},
-          "bulb": {"ball_radius": 0.02, "neck_radius": 0.008, "neck_length": 0.02},
-          "cup": {"outer_radius": 0.03, "wall_thickness": 0.003, "height": 0.06, "bottom_thickness": 0.004}}
 PRIMITIVES = {"rigid": [{"box": {"center": [0, 0, -0.1], "half_size": [0.05, 0.05, 0.01],
                                  "quat": [0.9659258, 0, 0, 0.2588190]}},
                         {"sphere": {"center": [0, 0.08, 0], "radius": 0.01}},

@@ -17,16 +17,10 @@ from cagejax.plot import OBJECT
 from cagejax.plot3d import (MM, active_rows, draw_pose_sequence_3d, draw_scene_3d, object_points,
                             part_quads, quat_matrix, shape_quads)
 from cagejax.shapes3d import SHAPES_3D
+from examples3d import SHAPES    # the tests folder is on sys.path
 
 matplotlib.use("Agg")
 
-SHAPES = {"sphere": {"radius": 0.02}, "cuboid": {"size": [0.03, 0.04, 0.05]},
-          "ellipsoid": {"radii": [0.02, 0.025, 0.03]}, "torus": {"major_radius": 0.03, "minor_radius": 0.008},
-          "solid_cylinder": {"radius": 0.02, "height": 0.05},
-          "hollow_cylinder": {"outer_radius": 0.025, "inner_radius": 0.02, "height": 0.05},
-          "dumbbell": {"ball_radius": 0.015, "bar_radius": 0.005, "bar_length": 0.06},
-          "bulb": {"ball_radius": 0.02, "neck_radius": 0.008, "neck_length": 0.02},
-          "cup": {"outer_radius": 0.03, "wall_thickness": 0.003, "height": 0.06, "bottom_thickness": 0.004}}
 HANDS = {"finger_hand": {"theta1": 0.5, "theta2": 0.7, "fingers": 2},
          "u_gripper": {"width": 0.05, "fingers": 4},
          "primitives": {"rigid": [{"box": {"center": [0, 0, -0.05], "half_size": [0.05, 0.05, 0.01],
