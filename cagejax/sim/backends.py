@@ -62,8 +62,12 @@ def _sorted_by_duration(env):
 
 
 def _layout(info) -> dict:
-    return {"qpos_object": np.asarray(info["qpos_object"]), "qpos_anchor": np.asarray(info["qpos_anchor"]),
-            "qvel_object": np.asarray(info["qvel_object"])}
+    keys = ("qpos_object", "qpos_anchor", "qvel_object") if "qpos_anchor" in info else ("qpos_object", "qvel_object")
+    return {k: np.asarray(info[k]) for k in keys}
+
+
+def _dimension(infos) -> int:
+    return int(infos[0].get("dimension", 2))
 
 
 def chunk_size_for(total: int, spec: VerifySpec) -> int:
@@ -72,6 +76,42 @@ def chunk_size_for(total: int, spec: VerifySpec) -> int:
 
 
 # ----------------------------------------------------------------------------------------------- MJX
+def mjx_unsupported_pairs(m) -> list[tuple[str, str, str, str]]:
+    """Geom pairs of MjModel ``m`` that can touch (contype / conaffinity) but have no MJX collision
+    function: ``(geom1, type1, geom2, type2)`` names. MJX (mujoco 3.x-4.x) collides spheres, capsules,
+    boxes, planes, height fields and convex meshes with each other, but not cylinders or ellipsoids
+    with boxes or meshes; the models of :mod:`cagejax.sim.model` / :mod:`cagejax.sim.model3d` use only
+    supported types, so this is empty for them."""
+    import mujoco
+    import_mjx()                                  # quietly (it probes Warp on import)
+    from mujoco.mjx._src import collision_driver
+    from mujoco.mjx._src.types import GeomType
+    out = []
+    for i in range(m.ngeom):
+        for j in range(i + 1, m.ngeom):
+            if m.geom_bodyid[i] == m.geom_bodyid[j]:
+                continue
+            if not ((m.geom_contype[i] & m.geom_conaffinity[j]) or (m.geom_contype[j] & m.geom_conaffinity[i])):
+                continue
+            a, b = sorted((int(m.geom_type[i]), int(m.geom_type[j])))
+            if not collision_driver.has_collision_fn(GeomType(a), GeomType(b)):
+                name = (lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}")
+                out.append((name(i), mujoco.mjtGeom(int(m.geom_type[i])).name[7:].lower(),
+                            name(j), mujoco.mjtGeom(int(m.geom_type[j])).name[7:].lower()))
+    return out
+
+
+def check_mjx_pairs(mj_models: list) -> None:
+    """Raise ValueError naming the first geom pair MJX cannot collide (see :func:`mjx_unsupported_pairs`)."""
+    for m in {id(m): m for m in mj_models}.values():
+        bad = mjx_unsupported_pairs(m)
+        if bad:
+            g1, t1, g2, t2 = bad[0]
+            raise ValueError(f"MJX has no collision for the geom pair {g1} ({t1}) - {g2} ({t2})"
+                             + (f" and {len(bad) - 1} more pairs" if len(bad) > 1 else "")
+                             + ": use verify.backend mujoco, or capsules, boxes and convex meshes")
+
+
 def _sharding(size: int):
     """The environment axis of a chunk split along a 1-D mesh of the local devices (the most that
     divide ``size``; as ``cagejax.cspace.clearance._sharding``), or None on one device. Each
@@ -118,9 +158,13 @@ def _mjx_block_fn(treedef, var_pos: tuple, n_steps: int, layout_key, spec: Verif
 
         def body(carry, _):
             d, stats = carry
-            ctrl, force = protocol.controls(d.time, env, spec, jnp)
-            xfrc = d.xfrc_applied.at[:, body_id, :2].set(force.astype(d.xfrc_applied.dtype))
-            d = d.replace(ctrl=ctrl.astype(d.ctrl.dtype), xfrc_applied=xfrc)
+            inp = protocol.inputs(d.time, env, spec, jnp)
+            force = inp["force"]
+            xfrc = d.xfrc_applied.at[:, body_id, :force.shape[-1]].set(force.astype(d.xfrc_applied.dtype))
+            d = d.replace(ctrl=inp["ctrl"].astype(d.ctrl.dtype), xfrc_applied=xfrc)
+            if "mocap_pos" in inp:              # 3D: the hand base (one mocap body)
+                d = d.replace(mocap_pos=inp["mocap_pos"][:, None, :].astype(d.mocap_pos.dtype),
+                              mocap_quat=inp["mocap_quat"][:, None, :].astype(d.mocap_quat.dtype))
             d = step(var, d)
             stats = protocol.update(stats, d.time, d.qpos, d.qvel, env, layout, spec, jnp)
             return (d, stats), None
@@ -165,6 +209,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
     import jax.numpy as jnp
     mjx = import_mjx()
 
+    check_mjx_pairs(mj_models)
     mx = _common_static([mjx.put_model(m) for m in mj_models])
     flat = [jax.tree.flatten(m) for m in mx]
     treedef = flat[0][1]
@@ -178,6 +223,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
     layout = _layout(infos[0])
     layout_key = tuple((k, tuple(np.ravel(v).tolist()) if v.ndim == 1 else tuple(map(tuple, v.tolist())))
                        for k, v in layout.items())
+    dim = _dimension(infos)
     fn = _mjx_block_fn(treedef, var_pos, spec.block_steps, layout_key, spec, infos[0]["object_body_id"])
     d0 = mjx.make_data(mx[0])
     total = len(env["model"])
@@ -190,7 +236,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
         var = [s[env["model"][idx]] for s in stacked]
         qpos0 = jnp.asarray(env["qpos0"][idx], d0.qpos.dtype)
         d = jax.vmap(lambda q: d0.replace(qpos=q))(qpos0)
-        stats = protocol.initial_stats(len(idx), jnp, jnp.float32)
+        stats = protocol.initial_stats(len(idx), jnp, jnp.float32, dim)
         layout_sh = _sharding(len(idx))
         var, d, e, stats = _shard((var, d, e, stats), len(idx), layout_sh)
         shared = list(leaves[0])
@@ -214,17 +260,22 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
 # --------------------------------------------------------------------------------------- classic
 def run_mujoco(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
                on_chunk: Callable | None = None) -> list[dict]:
-    """Outcomes of every environment with classic MuJoCo (``mujoco.rollout``, ``spec.threads``)."""
+    """Outcomes of every environment with classic MuJoCo (``mujoco.rollout``, ``spec.threads``). The
+    inputs of every step (controls, the force on the object, in 3D the mocap base's pose) are
+    precomputed from :func:`cagejax.sim.protocol.inputs` and passed as ``rollout``'s control."""
     import mujoco
     from mujoco import rollout
 
     m0 = mj_models[0]
+    dim = _dimension(infos)
     state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     ctrl_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    if dim == 3:
+        ctrl_spec |= mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT
     nstate = mujoco.mj_stateSize(m0, state_spec)
     datas = [mujoco.MjData(m0) for _ in range(spec.threads)]
     # state layout: time, qpos, qvel, act, ...
-    nq, nv, nbody, nu = m0.nq, m0.nv, m0.nbody, m0.nu
+    nq, nv, nbody, nu, nmocap = m0.nq, m0.nv, m0.nbody, m0.nu, m0.nmocap
     body_id = infos[0]["object_body_id"]
     layout = _layout(infos[0])
     total = len(env["model"])
@@ -246,14 +297,19 @@ def run_mujoco(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
                 mujoco.mj_resetData(scratch_m, dd)
                 dd.qpos[:] = e["qpos0"][j]
                 mujoco.mj_getState(scratch_m, dd, init[j], state_spec)
-            control = np.zeros((len(idx), n_steps, nu + 6 * nbody))
+            ncontrol = mujoco.mj_stateSize(m0, ctrl_spec)      # ctrl, xfrc_applied[, mocap_pos, mocap_quat]
+            control = np.zeros((len(idx), n_steps, ncontrol))
+            mocap = nu + 6 * nbody
             for i in range(n_steps):
                 t = np.full(len(idx), i * spec.dt)
-                ctrl, force = protocol.controls(t, e, spec, np)
-                control[:, i, :nu] = ctrl
-                control[:, i, nu + 6 * body_id: nu + 6 * body_id + 2] = force
+                inp = protocol.inputs(t, e, spec, np)
+                control[:, i, :nu] = inp["ctrl"]
+                control[:, i, nu + 6 * body_id: nu + 6 * body_id + dim] = inp["force"]
+                if dim == 3:                                    # one mocap body: the hand base
+                    control[:, i, mocap:mocap + 3] = inp["mocap_pos"]
+                    control[:, i, mocap + 3 * nmocap:mocap + 3 * nmocap + 4] = inp["mocap_quat"]
             state, _ = runner.rollout(models, datas, init, control, control_spec=ctrl_spec)
-            stats = protocol.initial_stats(len(idx), np)
+            stats = protocol.initial_stats(len(idx), np, None, dim)
             for i in range(n_steps):
                 s = state[:, i]
                 stats = protocol.update(stats, s[:, 0], s[:, 1:1 + nq], s[:, 1 + nq:1 + nq + nv], e, layout, spec, np)

@@ -1,7 +1,11 @@
 """MJCF of a 3D scene, from the same parameters as its SDFs (docs/physics.md).
 
 World frame = hand frame at the start. Gravity ``spec.gravity`` along ``gravity_direction`` (default
-−z of the hand frame); a protocol may change ``model.opt.gravity`` or move the hand base.
+−z of the hand frame; None = no gravity: the verification protocol applies the object's weight as an
+external force on the object alone, so one model serves every direction and the hand's own weight is
+compensated); a protocol may change ``model.opt.gravity`` or move the hand base. MJX's custom
+numerics ``max_contact_points`` / ``max_geom_pairs`` are written as for 2D scenes
+(:func:`cagejax.sim.model._mjx_numerics`; classic MuJoCo ignores them).
 
 - **Object**: a free body (``freejoint``) at the pose ``(pose_pos, pose_quat)`` of the object in the
   hand frame, made of the shape's :meth:`~cagejax.shapes3d.base.Shape3D.decomposition` geoms (spheres,
@@ -59,7 +63,7 @@ import numpy as np
 from ..shapes3d.base import DEFAULT_DEVIATION, polygon_count, sagitta
 from ..shapes3d.torus import Torus
 from ..spec import ParamError
-from .model import pad_solref
+from .model import _mjx_numerics, pad_solref
 from .spec import VerifySpec
 
 SERVO_HZ = 40.0            # servo bandwidth of the finger joints and the U gripper's slides (Hz)
@@ -392,10 +396,13 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
     if pos.shape != (3,) or not np.all(np.isfinite(pos)):
         raise ParamError("pose.pos", np.asarray(pose_pos).tolist(), "must be 3 finite coordinates in metres")
     quat = _unit_quat(pose_quat)
-    gdir = np.asarray(gravity_direction, np.float64).ravel()
-    if gdir.shape != (3,) or not np.all(np.isfinite(gdir)) or np.linalg.norm(gdir) == 0:
-        raise ValueError(f"gravity_direction must be a non-zero 3-vector, got {gravity_direction!r}")
-    gdir = gdir / np.linalg.norm(gdir)
+    if gravity_direction is None:
+        gdir, g_scale = np.array([0.0, 0.0, -1.0]), 0.0
+    else:
+        gdir, g_scale = np.asarray(gravity_direction, np.float64).ravel(), 1.0
+        if gdir.shape != (3,) or not np.all(np.isfinite(gdir)) or np.linalg.norm(gdir) == 0:
+            raise ValueError(f"gravity_direction must be a non-zero 3-vector or None, got {gravity_direction!r}")
+        gdir = gdir / np.linalg.norm(gdir)
 
     dec = shape.decomposition(max_deviation)
     mp = mass_properties_3d(shape, spec.density)
@@ -461,13 +468,14 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
             return lines
 
         hand_lines = body_xml(bodies[0], "")
-        g = spec.gravity * gdir
+        g = g_scale * spec.gravity * gdir + 0.0
         text = "\n".join([
             f'<mujoco model="cagejax_{shape.name}_{hand.name}">',
             '  <compiler angle="radian" autolimits="true"/>',
             f'  <option timestep="{_num(spec.dt)}" gravity="{_num(*g)}" integrator="Euler" cone="{spec.cone}" '
             f'impratio="{_num(spec.impratio)}" solver="Newton" iterations="{spec.solver_iterations}" '
             f'ls_iterations="{spec.solver_ls_iterations}" tolerance="{_num(spec.solver_tolerance)}"/>',
+            *_mjx_numerics(spec),
             '  <default>',
             '    <default class="object"><geom contype="1" conaffinity="0" condim="3" priority="0" '
             'friction="0.5 0.005 0.0001" rgba="0.0 0.45 0.7 1"/></default>',
@@ -549,6 +557,9 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
         "region": region, "circumradius": float(shape.circumradius()),
         "hold_tolerance": spec.hold_tolerance(t_soft, float(shape.circumradius())),
         "soft_time_constant": tau, "recovery_time": spec.recovery(tau),
-        "gravity": spec.gravity * gdir,
+        "gravity": g_scale * spec.gravity * gdir + 0.0,
+        "dimension": 3,
+        "object_body_id": int(mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, "object")),
+        "symmetry": shape.symmetry(),
     }
     return xml, info

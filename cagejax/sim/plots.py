@@ -5,7 +5,6 @@ escaped = vermillion, unstable = black."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -15,23 +14,25 @@ _DARK = ("escaped", "unstable")           # statuses whose cells get white text
 
 def outcomes(rows: list[dict], labels: list[str] | None = None, title: str | None = None):
     """Grid of outcomes: one row per candidate, one column per test × direction (the direction's
-    angle in degrees, hand frame), cells coloured by status and annotated with the maximum
+    angle in degrees in 2D, its axis or index in 3D, hand frame), cells coloured by status and annotated with the maximum
     displacement (mm). ``labels``: one per candidate (e.g. its width)."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
+
+    from .protocol import direction_label
 
     cols = list(dict.fromkeys((r["test"], r["direction"]) for r in rows))
     n = 1 + max(r["candidate"] for r in rows)
     code = np.zeros((n, len(cols)))
     disp = np.full((n, len(cols)), np.nan)
     names = list(STATUS_COLOURS)
-    angles = {}
+    where = {}
     for r in rows:
         j = cols.index((r["test"], r["direction"]))
         code[r["candidate"], j] = names.index(r["status"])
         disp[r["candidate"], j] = r["max_displacement"]
-        angles[j] = r.get("direction_angle", float("nan"))
+        where[j] = direction_label(r)
     fig, ax = plt.subplots(figsize=(max(6, 0.45 * len(cols) + 2), max(2.5, 0.35 * n + 1.5)))
     ax.imshow(code, cmap=ListedColormap(list(STATUS_COLOURS.values())), vmin=0, vmax=len(names) - 1, aspect="auto")
     for i in range(n):
@@ -41,7 +42,7 @@ def outcomes(rows: list[dict], labels: list[str] | None = None, title: str | Non
                 ax.text(j, i, txt, ha="center", va="center", fontsize=6,
                         color="white" if names[int(code[i, j])] in _DARK else "black")
     ax.set_xticks(range(len(cols)))
-    ax.set_xticklabels([f"{t}\n{math.degrees(angles[j]):.0f}°" for j, (t, _) in enumerate(cols)], fontsize=6)
+    ax.set_xticklabels([f"{t}\n{where[j]}" for j, (t, _) in enumerate(cols)], fontsize=6)
     ax.set_yticks(range(n))
     ax.set_yticklabels(labels if labels is not None else [str(i) for i in range(n)], fontsize=7)
     ax.set_xlabel("test, direction (hand frame); cell text: max displacement (mm)")

@@ -14,7 +14,7 @@ from typing import Any
 
 from ..spec import ParamError
 
-TESTS = ("drop", "push", "shake", "transport")
+TESTS = ("drop", "push", "shake", "transport", "move")
 BACKENDS = ("auto", "mjx", "mujoco")
 
 
@@ -40,6 +40,16 @@ class VerifySpec:
     - *transport* (mobile robots): the formation moves ``transport_distance`` m along its +x axis
       and turns by ``transport_turn`` rad in ``transport_time`` s (minimum-jerk, open loop), then
       holds ``transport_hold`` s.
+
+    3D scenes (:class:`cagejax.caging3d.Scene3D`) run the same protocol in three dimensions: drop and
+    push along the six axes ±x, ±y, ±z of the hand frame (``directions`` is a 2D setting), the shake
+    along ``shake_directions`` random 3D directions (seed ``shake_seed``), under the world's gravity
+    (−z of the world, in the hand frame through the scene's ``hand_pose``). The hand's joints (finger
+    angles, the U gripper's slides) are position servos closing from the open configuration. For the
+    U gripper (the paper's random-motion test) *move*: ``move_paths`` random paths of the hand base,
+    each through ``move_waypoints`` poses (a point uniform in the ball of radius ``move_distance`` m, a
+    rotation about a random axis by up to ``move_angle`` rad), minimum-jerk segments of
+    ``move_segment_time`` s, then ``move_hold`` s at rest, all under the world's gravity.
 
     Recovery: after every test's load phase the load stops (no gravity, no push, the shake's offset
     frozen, the formation at rest) for ``max(recovery_time, recovery_periods · τ)`` s, ``τ = c/k`` the
@@ -130,6 +140,12 @@ class VerifySpec:
     transport_turn: float = math.pi / 2
     transport_time: float = 4.0
     transport_hold: float = 0.5
+    move_paths: int = 3
+    move_waypoints: int = 4
+    move_segment_time: float = 0.5
+    move_distance: float = 0.05
+    move_angle: float = math.pi / 2
+    move_hold: float = 0.5
     recovery_time: float = 0.5
     recovery_periods: float = 2.0
     hold_distance: float | None = None
@@ -185,15 +201,16 @@ class VerifySpec:
 
 
 _POSITIVE = {"gravity", "close_time", "drop_time", "push_factor", "push_time", "shake_amplitude",
-             "shake_frequency", "shake_time", "transport_time", "hold_distance", "hold_angle", "hold_size_fraction",
+             "shake_frequency", "shake_time", "transport_time", "move_segment_time", "hold_distance", "hold_angle", "hold_size_fraction",
              "unstable_speed",
              "dt", "softness", "impratio", "solver_tolerance", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
 _NONNEG = {"settle_time", "recovery_time", "recovery_periods", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
+           "move_distance", "move_hold",
            "floor_friction"}
-_INTS = {"directions": 1, "shake_directions": 1, "shake_seed": 0, "chunk_size": 1, "block_steps": 1,
+_INTS = {"directions": 1, "shake_directions": 1, "move_paths": 1, "move_waypoints": 1, "shake_seed": 0, "chunk_size": 1, "block_steps": 1,
          "threads": 1, "solver_iterations": 1, "solver_ls_iterations": 1,
          "max_contact_points": 0, "max_geom_pairs": 0}
-_ANGLES = {"shake_gravity_angle", "transport_turn"}
+_ANGLES = {"shake_gravity_angle", "transport_turn", "move_angle"}
 
 
 def accelerator_platforms(devices=None) -> list[str]:

@@ -7,29 +7,62 @@ from typing import Callable
 
 import numpy as np
 
-from ..caging import Scene
 from ..spec import ParamError
 from . import backends, protocol
 from .model import build_model
 from .spec import VerifySpec, resolve_backend
 
 ROW_KEYS = ("candidate", "test", "direction", "direction_angle") + protocol.OUTCOME_KEYS
+ROW_KEYS_3D = ROW_KEYS + ("direction_vector",)
 CAGED = ("grasp", "cage_only")
 DECIDED = ("grasp", "cage_only", "not_caged")      # the verdicts the agreements compare
 
 
-def prepare(scenes: list[Scene], spec: VerifySpec):
+def _hand_down(scene) -> np.ndarray:
+    """The world's gravity direction (−z of the world) in the hand frame of a 3D scene: the inverse
+    rotation of its ``hand_pose`` quaternion applied to (0, 0, −1)."""
+    from .model3d import _qmat
+    q = np.asarray(scene.hand_pose[3:7], np.float64)
+    return _qmat(q / np.linalg.norm(q)).T @ np.array([0.0, 0.0, -1.0])
+
+
+def build(scene, spec: VerifySpec) -> tuple[str, dict]:
+    """MJCF and info of one scene for the protocol: :func:`~cagejax.sim.model.build_model` for a 2D
+    :class:`~cagejax.caging.Scene`, :func:`~cagejax.sim.model3d.build_model_3d` without gravity (the
+    protocol applies the loads) for a :class:`~cagejax.caging3d.Scene3D`, whose info also gets
+    ``down`` (the world's gravity direction in the hand frame)."""
+    if getattr(scene, "dimension", 2) != 3:
+        return build_model(scene, spec)
+    from .model3d import build_model_3d
+    pose = np.asarray(scene.pose, np.float64)
+    xml, info = build_model_3d(scene.shape, scene.hand, pose[:3], pose[3:7], spec, gravity_direction=None)
+    info["down"] = _hand_down(scene)
+    return xml, info
+
+
+def prepare(scenes: list, spec: VerifySpec):
     """Models, infos, the tests that run, environments and row labels of a verification (host side)."""
     import mujoco
     if not scenes:
         raise ValueError("verify needs at least one scene")
+    dims = {getattr(s, "dimension", 2) for s in scenes}
+    if len(dims) != 1:
+        raise ValueError("scenes verified together must all be 2D or all 3D")
+    dim = dims.pop()
     family = scenes[0].hand.name
     if any(s.hand.name != family for s in scenes):
         raise ValueError("scenes verified together must share the hand family")
-    tests = spec.tests or protocol.default_tests(family)
-    if "transport" in tests and family != "disc_robots":
-        raise ParamError("verify.tests", list(tests), "transport applies to mobile robots (disc_robots) only")
-    built = [build_model(s, spec) for s in scenes]
+    if dim == 3 and len({s.shape.name for s in scenes}) != 1:
+        raise ValueError("3D scenes verified together must share the object's shape")
+    allowed = protocol.allowed_tests(family, dim)
+    tests = spec.tests or protocol.default_tests(family, dim)
+    for test in tests:
+        if test not in allowed:
+            why = {"transport": "transport applies to mobile robots (disc_robots, 2D) only",
+                   "move": "move (the gripper moved at random) applies to 3D U grippers (u_gripper) only"}
+            raise ParamError("verify.tests", list(tests), why.get(test, f"{test} does not apply to {family} "
+                                                                        f"({dim}D); allowed: {', '.join(allowed)}"))
+    built = [build(s, spec) for s in scenes]
     xml_models: dict[str, object] = {}
     models = []
     for xml, _ in built:
@@ -41,24 +74,29 @@ def prepare(scenes: list[Scene], spec: VerifySpec):
     return models, infos, tests, env, rows
 
 
-def verify(scenes: list[Scene], spec: VerifySpec = VerifySpec(), on_chunk: Callable | None = None) -> list[dict]:
+def verify(scenes: list, spec: VerifySpec = VerifySpec(), on_chunk: Callable | None = None) -> list[dict]:
     """Physical outcomes of ``scenes`` (a sweep's candidates: one object and hand family, different
-    hand parameters), one row per scene × test × direction, in that order:
+    hand parameters; all 2D :class:`~cagejax.caging.Scene` or all 3D
+    :class:`~cagejax.caging3d.Scene3D`), one row per scene × test × direction, in that order:
 
     ``candidate`` (index into ``scenes``), ``test``, ``direction`` (index), ``direction_angle`` (rad,
-    hand frame), then the outcome of :func:`cagejax.sim.protocol.outcome`: ``passed`` (bool: status
+    hand frame; NaN in 3D), then the outcome of :func:`cagejax.sim.protocol.outcome`: ``passed`` (bool: status
     ``held``), ``status`` (``held`` | ``displaced`` | ``escaped`` | ``unstable``, see
     :class:`VerifySpec`), ``max_displacement`` (m) / ``max_rotation`` (rad) of the object relative to
     the hand during the test and its recovery, ``final_displacement`` / ``final_rotation`` after the
     recovery, ``exceed_time`` / ``escape_time`` (s after the test started: first beyond the hold
     tolerance / outside the hand's region, NaN if never), ``hold_distance`` (m) / ``hold_angle``
-    (rad). ``spec.backend`` ``auto`` is resolved by :func:`cagejax.sim.spec.resolve_backend`.
+    (rad); 3D rows end with ``direction_vector`` (the unit vector of the load or shake, hand frame;
+    for ``move`` the direction of the path's first waypoint). Rotations of 3D objects are measured up
+    to their symmetries (none for a ball). ``spec.backend`` ``auto`` is resolved by
+    :func:`cagejax.sim.spec.resolve_backend`.
     ``on_chunk(done, total, env_steps, seconds)`` is called after each chunk of environments (for a
-    progress bar)."""
+    progress bar). :func:`confusion` compares the rows with the geometric verdicts."""
     models, infos, _, env, rows = prepare(scenes, spec)
     run = backends.run_mjx if resolve_backend(spec.backend) == "mjx" else backends.run_mujoco
     outcomes = run(models, infos, env, spec, on_chunk)
-    return [{k: ({**r, **o})[k] for k in ROW_KEYS} for r, o in zip(rows, outcomes)]
+    keys = ROW_KEYS_3D if protocol.dimension_of(env) == 3 else ROW_KEYS
+    return [{k: ({**r, **o})[k] for k in keys} for r, o in zip(rows, outcomes)]
 
 
 def held_all(rows: list[dict], n: int) -> list[bool]:
@@ -81,7 +119,7 @@ def candidate_outcomes(rows: list[dict], n: int) -> list[str]:
 
 def _env_reason(r: dict) -> str:
     """One environment's outcome in words: which test, how far, when."""
-    where = f"{r['test']} {math.degrees(r['direction_angle']):.0f}°" if r["test"] != "transport" else "transport"
+    where = f"{r['test']} {protocol.direction_label(r)}" if r["test"] != "transport" else "transport"
     far = (f"moved up to {r['max_displacement'] * 1e3:.1f} mm / {math.degrees(r['max_rotation']):.1f}°, "
            f"{r['final_displacement'] * 1e3:.1f} mm / {math.degrees(r['final_rotation']):.1f}° after the recovery "
            f"(tolerance {r['hold_distance'] * 1e3:.1f} mm / {math.degrees(r['hold_angle']):.1f}°)")
