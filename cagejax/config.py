@@ -20,9 +20,11 @@ far) takes a 3D hand (:data:`cagejax.hands3d.HANDS_3D`; the object's dimension d
     grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
              max_cells: 1000000, max_seconds: 60}
 
-(``quat`` optional, unit within 1e-3 and then normalised; a ``sweep`` of the hand family's scalar
-parameters is validated, but sweeps of 3D objects do not run yet (``load_sweep`` refuses them);
-``verify`` and ``refine`` are refused.)
+(``quat`` optional, unit within 1e-3 and then normalised.) A 3D ``sweep`` takes the hand's scalar
+parameters (``width`` of a ``u_gripper``; ``theta1``, ``theta2`` of a ``finger_hand``, in rad) and the
+offsets ``pose_x``, ``pose_y``, ``pose_z`` (m); every point is validated (the hand's own ranges, the
+object's centre inside the box a check covers). ``verify`` is validated as in 2D; ``refine`` is refused
+(the optax refinement works on 2D scenes only).
 
 Every problem raises :class:`ConfigError` (one line: ``FILE: KEY = VALUE: what is allowed``); unknown
 keys are errors, never ignored. ``--set KEY=VALUE`` overrides use dotted keys and YAML values.
@@ -35,6 +37,7 @@ import math
 import os
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .caging import VERDICTS, GridSpec, Scene, available_memory, finest_cells, memory_estimate, prepare, target_grid
@@ -296,7 +299,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
     return scene
 
 
-_TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep"}
+_TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify"}
 _GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds"}
 QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
 
@@ -356,13 +359,14 @@ def _grid_3d(source, g: dict):
 
 def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
     """The :class:`~cagejax.caging3d.Scene3D` of a config whose object is a 3D shape. Certified 3D
-    checks exist for the sphere only (its rotations do not matter); other 3D shapes, 2D hands, and the
-    keys of pipelines that do not exist in 3D yet (sweep, verify, refine) are refused."""
+    checks exist for the shapes of :data:`cagejax.caging3d.SUPPORTED_SHAPES`; other 3D shapes, 2D
+    hands, and the keys of pipelines that do not exist in 3D yet (refine) are refused."""
     from .caging3d import SUPPORTED_SHAPES, Scene3D, box_contains
     for k in data:
         if k not in _TOP_3D:
+            why = "the optax refinement works on 2D scenes only" if k == "refine" else "not available"
             raise ConfigError(source, k, data[k],
-                              f"not available for a 3D object yet; allowed: {', '.join(sorted(_TOP_3D))}")
+                              f"{why} for a 3D object yet; allowed: {', '.join(sorted(_TOP_3D))}")
     shape_name = obj.get("shape")
     if shape_name not in SUPPORTED_SHAPES:
         raise ConfigError(source, "object.shape", shape_name, "certified 3D checks currently support the sphere only "
@@ -375,7 +379,9 @@ def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
         raise ConfigError(source, "hand.type", hand_name, f"unknown 3D hand; allowed: {', '.join(HANDS_3D)}")
     grid = _mapping(source, "grid", data.get("grid"), _GRID_3D)
     shape, hand_obj = _shape_and_hand(source, obj, hand, SHAPES_3D[shape_name], HANDS_3D[hand_name])
-    _check_sweep_keys(source, data, type(hand_obj))   # validated, though 3D sweeps do not run yet
+    _check_sweep_keys(source, data, hand_obj)        # checked here too: a typo never passes silently
+    if "verify" in data:
+        verify_spec(data, source)
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
@@ -434,15 +440,14 @@ def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None 
     data = apply_overrides(read(path), overrides or [], path)
     stem = os.path.splitext(os.path.basename(path))[0]
     scene = scene_from_dict(data, source=path, name=stem)
-    if getattr(scene, "dimension", 2) == 3:
-        raise ConfigError(path, "object.shape", scene.shape.name, "sweeps (and sweep, run, verify) of 3D objects "
-                          "are not available yet; cagejax check decides one 3D configuration")
     if "sweep" not in data:
         raise ConfigError(path, "sweep", None, "is required for a sweep: PARAM: {start, stop, num} or [values]")
     try:
         spec = parse_sweep(data["sweep"], scene.hand)
         for point in spec.points():
-            point_scene(scene, point)
+            ps = point_scene(scene, point)
+            if getattr(ps, "dimension", 2) == 3:
+                _check_pose_3d(path, ps, point)
     except ParamError as e:
         raise ConfigError(path, e.key, e.value, e.allowed) from None
     if chunk is not None:
@@ -450,9 +455,28 @@ def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None 
     return scene, spec, data
 
 
+def _check_pose_3d(source: str, scene, point: dict) -> None:
+    """ConfigError unless the object's centre lies in the box of translations a 3D check covers around
+    the hand of this sweep point."""
+    from .caging3d import box_contains, translation_box
+    if box_contains(scene, scene.pose[:3]):
+        return
+    lower, width, shape, _ = translation_box(scene.shape, scene.hand, scene.grid)
+    upper = lower + width * np.asarray(shape)
+    label = ", ".join(f"{k}={v:g}" for k, v in point.items())
+    box = ", ".join(f"{a} in [{lo:.4g}, {hi:.4g}]" for a, lo, hi in zip("xyz", lower, upper))
+    raise ConfigError(source, "object.pose.pos", list(scene.pose[:3]),
+                      f"outside the box of translations around the hand at sweep point ({label}): {box} (m, hand "
+                      "frame)")
+
+
 def check_sweep_memory(source: str, scene: Scene, spec, chunk: int) -> None:
-    """ConfigError unless the batches of ``chunk`` points a sweep holds at once fit in memory."""
+    """ConfigError unless the batches of ``chunk`` points a sweep holds at once fit in memory (a 3D
+    sweep checks one point at a time per chunk in flight, each bounded by ``grid.max_cells``: nothing
+    to check here)."""
     from .sweep import IN_FLIGHT
+    if getattr(scene, "dimension", 2) == 3:
+        return
     _check_memory(source, scene.grid, target_grid(scene), min(chunk, spec.size) * IN_FLIGHT)
 
 
@@ -463,7 +487,7 @@ def fitting_chunk(scene: Scene, spec, wanted: int) -> int:
     one point at a time, with its message)."""
     from .sweep import IN_FLIGHT
     have = available_memory()
-    if have is None:
+    if have is None or getattr(scene, "dimension", 2) == 3:
         return wanted
     target = target_grid(scene)
     chunk = max(1, min(wanted, spec.size))

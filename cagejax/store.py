@@ -6,12 +6,14 @@ Layout of ``DIR``::
     store.json      fingerprint of the config and chunk size, the layout, the swept axes, versions
     results.zarr/   the sweep in its shape, as xarray writes a Dataset (zarr v3, consolidated
                     metadata): dims = the swept parameters in config order, their values as
-                    coordinates, one variable per field of cagejax.sweep.FIELDS; the verdict names
-                    and the codes of every integer field in the attributes
+                    coordinates, one variable per field of cagejax.sweep.FIELDS (the certified
+                    intervals as NAME_lo / NAME_hi); the verdict names, the codes of every
+                    integer field and the scene's dimension (2 or 3) in the attributes
     done/           one marker per finished chunk, created after its data (atomic rename)
     summary.json    written (atomically) when the sweep is complete
 
-A dim is named as the config's ``sweep:`` key names the parameter: ``width``, or for a
+A dim is named as the config's ``sweep:`` key names the parameter: ``width``, ``theta1`` (the
+joint angles of a 3D finger hand, in rad as the hand takes them: ``units`` says so), or for a
 ``primitives`` hand a dotted path such as ``rigid.3.box.half_size.0`` (zarr and xarray take such
 names as they are; read them by item, ``ds["rigid.3.box.half_size.0"]``, ``ds.sel({name: value})``,
 not as attributes).
@@ -44,7 +46,7 @@ import warnings
 import numpy as np
 import yaml
 
-from .sweep import FIELDS, FLOAT_FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunks
+from .sweep import BOUNDS, FIELDS, FLOAT_FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunks
 
 # Version of the directory layout. 1 (no "layout" key in store.json): every field one flat 1-D array
 # over the sweep points, with no dimension names. 2: the sweep in its shape, readable by plain xarray.
@@ -53,7 +55,14 @@ CONDITIONS = ("grasp", "caged", "soft_deformation", "interference")
 _DTYPES = {**{f: "f8" for f in FLOAT_FIELDS}, **{f: "i1" for f in ("verdict",) + CONDITIONS},
            "cells_evaluated": "i8"}
 _UNITS = {"escape_clearance": "m", "capture_measure": "m2 rad", "deformation_depth": "m",
-          "pose_tolerance_translation": "m", "pose_tolerance_rotation": "rad", "pose_tolerance_ball": "m"}
+          "pose_tolerance_translation": "m", "pose_tolerance_rotation": "rad", "pose_tolerance_ball": "m",
+          **{f"{b}_{end}": "m" for b in BOUNDS for end in ("lo", "hi")}}
+# capture_measure of a 3D check of an object whose rotations do not matter (the sphere): a volume
+CAPTURE_UNITS_3D = "m3"
+_BOUND_TEXT = {"interference_clearance": "the clearance of the object's pose to the rigid parts (interference "
+                                         "iff negative)",
+               "escape_clearance": "the escape clearance (caged iff negative)",
+               "deformation_depth": "the deformation depth (the soft parts deform iff positive)"}
 _DESCRIPTIONS = {
     "verdict": "certified verdict of the point (code: index in the dataset's 'verdicts' attribute)",
     "grasp": "caging-based grasp (1 true, 0 false, -1 unknown)",
@@ -70,6 +79,9 @@ _DESCRIPTIONS = {
     "pose_tolerance_ball": "certified tolerance of the final static pose as a ball in the (x, y, rho*theta) "
                            "metric, NaN where undefined",
     "cells_evaluated": "cells whose clearance bounds were evaluated for the point",
+    **{f"{b}_{end}": f"certified {'lower' if end == 'lo' else 'upper'} bound of {text} (+-inf: open on that "
+                     "side; NaN where the engine gives no interval or the measure is undefined)"
+       for b, text in _BOUND_TEXT.items() for end in ("lo", "hi")},
 }
 
 
@@ -115,6 +127,13 @@ def _unfinished_creation(path: str) -> bool:
         return False
     done = os.path.join(path, "done")
     return not os.path.isdir(done) or not os.listdir(done)
+
+
+def _is_3d(config_text: str) -> bool:
+    """Whether a resolved config (YAML text) has a 3D object."""
+    from .shapes3d import SHAPES_3D
+    obj = (yaml.safe_load(config_text) or {}).get("object") or {}
+    return isinstance(obj, dict) and obj.get("shape") in SHAPES_3D
 
 
 def stored_chunk_size(path: str) -> int | None:
@@ -180,6 +199,7 @@ class SweepStore:
         g = zarr.open_group(os.path.join(path, "results.zarr"), mode="w", zarr_format=3)
         g.attrs.update({
             "title": "cagejax sweep results", "verdicts": list(VERDICTS),
+            "dimension": 3 if _is_3d(config_text) else 2,
             "conditions": "1 true, 0 false, -1 unknown", "not_computed": NOT_COMPUTED,
             "not_computed_meaning": f"integer fields are {NOT_COMPUTED} and float fields NaN at points whose "
                                     "chunk is not computed yet; a point's verdict is written after its other fields",
@@ -189,6 +209,7 @@ class SweepStore:
             a = g.create_array(name, shape=(len(vals),), chunks=(len(vals),), dtype="f8", dimension_names=(name,),
                                attributes={"units": unit} if unit else {})
             a[:] = np.asarray(vals, np.float64)
+        three = _is_3d(config_text)
         for f in FIELDS:
             attrs = {"description": _DESCRIPTIONS[f]}
             if f == "verdict":
@@ -197,6 +218,12 @@ class SweepStore:
                 attrs.update(flag_values=[-1, 0, 1], flag_meanings="unknown false true")
             if f in _UNITS:
                 attrs["units"] = _UNITS[f]
+            if three and f == "capture_measure":
+                attrs.update(units=CAPTURE_UNITS_3D, description="volume of the nominal inescapable set of the "
+                             "object's pose (3D: translations of an object whose rotations do not matter), NaN "
+                             "where undefined")
+            if three and f.startswith("pose_tolerance"):
+                attrs["description"] += " (not computed by 3D checks: NaN)"
             g.create_array(f, shape=spec.shape, chunks=block, dtype=_DTYPES[f], dimension_names=spec.names,
                            fill_value=np.nan if f in FLOAT_FIELDS else NOT_COMPUTED, attributes=attrs)
         with warnings.catch_warnings():     # zarr: consolidated metadata is not in the v3 spec (xarray reads it)

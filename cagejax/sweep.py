@@ -1,17 +1,22 @@
 """Parameter sweeps: where in hand-parameter space is the object grasped?
 
 A config's ``sweep:`` key names hand parameters as they are written under ``hand.params`` (``width``;
-for a ``primitives`` hand the dotted path of one number inside its lists, ``rigid.3.box.half_size.0``:
-the hand's :meth:`~cagejax.hands.base.Hand.sweepable_paths`), and optionally offsets of the object
-pose (``pose_x``, ``pose_y`` in m, ``pose_theta`` in rad), with a range ``{start, stop, num}``
-(inclusive, like ``numpy.linspace``) or a list of values. Their cartesian product, in C order over
-the axes as written,
-is checked in fixed-size chunks with :func:`cagejax.caging.check_many` (one shared grid and the same
-jitted shapes for every chunk; a chunk with fewer points is padded by repeating its last point, whose
-results are dropped), two chunks at a time (:func:`_in_order`). A chunk is a rectangular block of the
-sweep's grid (:func:`chunks`), so that the results store can keep the sweep in its shape and write each
-chunk as one block of its own. Pure orchestration: the results store and progress
-live in :mod:`cagejax.store` and the CLI.
+``theta1``, ``theta2`` of a 3D ``finger_hand``, in rad like the hand's own parameters; for a
+``primitives`` hand the dotted path of one number inside its lists, ``rigid.3.box.half_size.0``: the
+hand's :meth:`~cagejax.hands.base.Hand.sweepable_paths`), and optionally offsets of the object pose
+(2D: ``pose_x``, ``pose_y`` in m, ``pose_theta`` in rad; 3D: ``pose_x``, ``pose_y``, ``pose_z`` in m),
+with a range ``{start, stop, num}`` (inclusive, like ``numpy.linspace``) or a list of values. Their
+cartesian product, in C order over the axes as written, is checked in fixed-size chunks. A chunk is a
+rectangular block of the sweep's grid (:func:`chunks`), so that the results store can keep the sweep
+in its shape and write each chunk as one block of its own; two chunks are computed at a time
+(:func:`_in_order`).
+
+2D and 3D scenes take the same path; only :func:`run_chunk` differs. A 2D chunk is one call of
+:func:`cagejax.caging.check_many` (one shared grid and the same jitted shapes for every chunk; a chunk
+with fewer points is padded by repeating its last point, whose results are dropped). A 3D chunk
+(:class:`cagejax.caging3d.Scene3D`) is :func:`cagejax.caging3d.check3d` per point, each on the box of
+translations around its own hand, so every stored 3D point is exactly what ``cagejax check`` answers
+for it. Pure orchestration: the results store and progress live in :mod:`cagejax.store` and the CLI.
 """
 
 from __future__ import annotations
@@ -28,12 +33,17 @@ import numpy as np
 from .caging import VERDICTS, Scene, check_many, hand_bounds
 from .spec import ParamError
 
-POSE_AXES = {"pose_x": 0, "pose_y": 1, "pose_theta": 2}
+POSE_AXES = {"pose_x": 0, "pose_y": 1, "pose_theta": 2}          # 2D: offsets of (x, y, theta)
+POSE_AXES_3D = {"pose_x": 0, "pose_y": 1, "pose_z": 2}             # 3D: offsets of the object's centre
 DEFAULT_CHUNK = 8
+# the certified intervals a result may carry (``[lo, hi]``, m): stored as NAME_lo, NAME_hi
+BOUNDS = ("interference_clearance", "escape_clearance", "deformation_depth")
+BOUND_FIELDS = tuple(f"{b}_{end}" for b in BOUNDS for end in ("lo", "hi"))
 # per point: verdict code (index in VERDICTS), three-valued conditions (1 true, 0 false, -1 unknown),
-# measures (NaN where undefined) and the work done
+# measures and certified bounds (NaN where undefined or not given by the engine; ±inf where a bound
+# is open on that side) and the work done
 FLOAT_FIELDS = ("escape_clearance", "capture_measure", "deformation_depth",
-                "pose_tolerance_translation", "pose_tolerance_rotation", "pose_tolerance_ball")
+                "pose_tolerance_translation", "pose_tolerance_rotation", "pose_tolerance_ball") + BOUND_FIELDS
 FIELDS = ("verdict", "grasp", "caged", "soft_deformation", "interference") + FLOAT_FIELDS + ("cells_evaluated",)
 NOT_COMPUTED = -2   # the integer fields of a point not computed (yet); the float fields hold NaN there
 
@@ -74,7 +84,8 @@ def parse_sweep(raw, hand, key: str = "sweep") -> SweepSpec:
         unit = _class_unit(hand)
     else:
         paths, unit = list(hand.sweepable_paths()), hand.sweep_unit
-    allowed = paths + list(POSE_AXES)
+    pose_axes = pose_axes_of(hand)
+    allowed = paths + list(pose_axes)
     names, values, units = [], [], []
     for name, spec in raw.items():
         k = f"{key}.{name}"
@@ -95,8 +106,18 @@ def parse_sweep(raw, hand, key: str = "sweep") -> SweepSpec:
             raise ParamError(k, spec, "must be {start, stop, num} or a non-empty list of numbers")
         names.append(name)
         values.append(vals)
-        units.append("rad" if name == "pose_theta" else "m" if name in POSE_AXES else unit(name))
+        units.append("rad" if name == "pose_theta" else "m" if name in pose_axes else unit(name))
     return SweepSpec(tuple(names), tuple(values), tuple(units))
+
+
+def dimension(obj) -> int:
+    """2 or 3: the dimension of a scene, a hand or a hand family (3D ones say ``DIMENSION = 3``)."""
+    return int(getattr(obj, "dimension", None) or getattr(obj, "DIMENSION", 2))
+
+
+def pose_axes_of(hand_or_scene) -> dict:
+    """The pose offsets a sweep of this hand (family) or scene may take: name -> index in the pose."""
+    return POSE_AXES_3D if dimension(hand_or_scene) == 3 else POSE_AXES
 
 
 def _class_unit(hand_cls):
@@ -121,12 +142,15 @@ def _number(v) -> bool:
 
 
 def point_scene(scene: Scene, point: dict, prefix: str = "sweep point ") -> Scene:
-    """The scene at one sweep point (hand parameters replaced, pose offsets added), validated."""
+    """The scene at one sweep point (hand parameters replaced, pose offsets added), validated; a 2D
+    :class:`~cagejax.caging.Scene` or a 3D :class:`~cagejax.caging3d.Scene3D` alike (a 3D pose is
+    ``(x, y, z, qw, qx, qy, qz)``: the offsets move its centre)."""
     params = dict(scene.hand.params())
     pose = list(scene.pose)
+    axes = pose_axes_of(scene)
     for name, v in point.items():
-        if name in POSE_AXES:
-            pose[POSE_AXES[name]] += v
+        if name in axes:
+            pose[axes[name]] += v
         else:
             params[name] = v
     label = ", ".join(f"{k}={v:g}" for k, v in point.items())
@@ -135,16 +159,29 @@ def point_scene(scene: Scene, point: dict, prefix: str = "sweep point ") -> Scen
 
 
 def encode(result) -> dict:
-    """One check result as the numbers stored per sweep point (see ``FIELDS``)."""
+    """One check result (a 2D :class:`~cagejax.caging.CageResult` or a 3D
+    :class:`~cagejax.caging3d.CageResult3D`) as the numbers stored per sweep point (see ``FIELDS``):
+    a measure the result does not have (the pose tolerances of a 3D check) is NaN, and so is each
+    end of a certified interval ``NAME_bounds = [lo, hi]`` the result does not carry (an open end,
+    ±inf, or None in JSON, is stored as ±inf)."""
     tri = {True: 1, False: 0, None: -1}
     nan = float("nan")
-    return {
+    row = {
         "verdict": VERDICTS.index(result.verdict),
         "grasp": tri[result.grasp], "caged": tri[result.caged],
         "soft_deformation": tri[result.soft_deformation], "interference": tri[result.interference],
-        **{f: nan if getattr(result, f) is None else getattr(result, f) for f in FLOAT_FIELDS},
-        "cells_evaluated": result.stats["cells_evaluated"],
     }
+    for f in FLOAT_FIELDS:
+        if f in BOUND_FIELDS:
+            continue
+        v = getattr(result, f, None)
+        row[f] = nan if v is None else float(v)
+    for b in BOUNDS:
+        pair = getattr(result, f"{b}_bounds", None)
+        for end, v, open_end in zip(("lo", "hi"), pair if pair is not None else (None, None), (-math.inf, math.inf)):
+            row[f"{b}_{end}"] = nan if pair is None else open_end if v is None else float(v)
+    row["cells_evaluated"] = result.stats["cells_evaluated"]
+    return row
 
 
 def block_shape(shape: tuple[int, ...], chunk_size: int) -> tuple[int, ...]:
@@ -188,16 +225,24 @@ def chunk_points(spec: SweepSpec, region: tuple[slice, ...]) -> np.ndarray:
     return np.ravel_multi_index([g.ravel() for g in grids], spec.shape)
 
 
-def run_chunk(scenes: list[Scene], chunk_size: int, envelope: np.ndarray) -> list[dict]:
-    """Check one chunk of point scenes (padded to ``chunk_size``, on the grid around ``envelope``)
-    and encode the real points."""
+def run_chunk(scenes: list[Scene], chunk_size: int, envelope: np.ndarray | None) -> list[dict]:
+    """Check one chunk of point scenes and encode them. 2D: one :func:`~cagejax.caging.check_many`
+    batch padded to ``chunk_size``, on the grid around ``envelope``. 3D: :func:`cagejax.caging3d.check3d`
+    of each point in turn (no padding: its kernel calls follow the cells each check refines; the
+    chunks in flight, :data:`IN_FLIGHT`, keep both cores busy)."""
+    if dimension(scenes[0]) == 3:
+        from .caging3d import check3d
+        return [encode(check3d(s)) for s in scenes]
     padded = scenes + [scenes[-1]] * (chunk_size - len(scenes))
     return [encode(r) for r in check_many(padded, envelope=envelope)[:len(scenes)]]
 
 
-def envelope(scenes: list[Scene]) -> np.ndarray:
+def envelope(scenes: list[Scene]) -> np.ndarray | None:
     """The box around every point's hand: the grid of every chunk covers it, so all chunks share one
-    grid (comparable results, the same jitted shapes)."""
+    grid (comparable results, the same jitted shapes). None for 3D scenes: each 3D check covers the
+    box around its own hand (the answer of ``cagejax check`` at that point)."""
+    if dimension(scenes[0]) == 3:
+        return None
     boxes = np.stack([hand_bounds(s) for s in scenes])
     return np.stack([boxes[:, 0].min(0), boxes[:, 1].max(0)])
 
