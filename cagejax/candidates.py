@@ -5,6 +5,9 @@ certain grasp, in grid steps of the swept axes (so every axis counts alike), the
 needed to escape (``-escape_clearance``). Negative controls are certain non-grasps (``cage_only``,
 ``not_caged``) next to the region: the configurations that physics should see fail; where the sweep
 has a ``not_caged`` point, the nearest one is always among them (an object that must escape).
+
+The same for 2D and 3D sweeps; a column that is NaN in every row picked (the pose tolerances of a 3D
+sweep, the certified intervals of an engine that gives none) is left out of the rows.
 """
 
 from __future__ import annotations
@@ -19,6 +22,10 @@ from .caging import VERDICTS
 GRASP = VERDICTS.index("grasp")
 NOT_CAGED = VERDICTS.index("not_caged")
 CONTROL_VERDICTS = (VERDICTS.index("cage_only"), NOT_CAGED)
+# the measures a row carries, in this order, where the Dataset has them (the first two always)
+ALWAYS = ("escape_clearance", "deformation_depth")
+MEASURES = ALWAYS + ("pose_tolerance_translation", "pose_tolerance_rotation",
+                     "escape_clearance_lo", "escape_clearance_hi", "deformation_depth_lo", "deformation_depth_hi")
 
 
 def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
@@ -35,16 +42,14 @@ def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
     else:
         d = np.full(len(idx), np.inf)
     esc = ds["escape_clearance"].values.ravel()
-    depth = ds["deformation_depth"].values.ravel()
-    tol_t, tol_r = ds["pose_tolerance_translation"].values.ravel(), ds["pose_tolerance_rotation"].values.ravel()
+    measures = {f: ds[f].values.ravel() for f in MEASURES if f in ds}
 
     def row(i, role, rank):
         r = {"role": role, "rank": rank}
         for a, name in enumerate(dims):
             r[name] = float(ds[name].values[idx[i, a]])
-        r.update({"verdict": VERDICTS[flat[i]], "region_distance": float(d[i]) if inside[i] else 0.0,
-                  "escape_clearance": float(esc[i]), "deformation_depth": float(depth[i]),
-                  "pose_tolerance_translation": float(tol_t[i]), "pose_tolerance_rotation": float(tol_r[i])})
+        r.update({"verdict": VERDICTS[flat[i]], "region_distance": float(d[i]) if inside[i] else 0.0})
+        r.update({f: float(v[i]) for f, v in measures.items()})
         return r
 
     best = sorted(np.nonzero(inside)[0], key=lambda i: (-d[i], np.nan_to_num(esc[i], nan=np.inf)))[:k]
@@ -58,6 +63,25 @@ def pick(ds, k: int = 5, controls: int = 3) -> list[dict]:
         if controls and escaping and not any(flat[i] == NOT_CAGED for i in ctrl):
             ctrl = ctrl[:controls - 1] + escaping[:1]   # physics must see an object escape, not only stay
         out += [row(i, "negative_control", n + 1) for n, i in enumerate(ctrl)]
+    empty = [f for f in measures if f not in ALWAYS and all(np.isnan(r[f]) for r in out)]
+    return [{k: v for k, v in r.items() if k not in empty} for r in out]
+
+
+def read(path: str) -> list[dict]:
+    """The rows of a ``candidates.csv`` (numbers as floats, ``rank`` as an int)."""
+    with open(path, encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = []
+    for r in rows:
+        d = {}
+        for k, v in r.items():
+            if k in ("role", "verdict"):
+                d[k] = v
+            elif k == "rank":
+                d[k] = int(v)
+            else:
+                d[k] = float(v)
+        out.append(d)
     return out
 
 

@@ -220,11 +220,14 @@ def _do_sweep(args):
         g = x[codes == VERDICTS.index("grasp")]
         summary["grasp_interval"] = [float(g.min()), float(g.max())] if len(g) else None
         summary["verdicts"] = [VERDICTS[c] for c in codes]      # per sweep point, for the report's bands
+    if _dimension(scene) == 3:
+        summary["dimension"] = 3
+        summary["units"] = {n: u for n, u in zip(spec.names, spec.units)}
     rows = candidates.pick(ds)
     candidates.write(os.path.join(out, "candidates.csv"), rows)
     summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
     store.write_summary(summary)
-    report.feasible_region(out, ds, scene.name)
+    report.feasible_region(out, ds, scene.name, rows)
     report.softness_curve(out, ds, scene)
     counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
     print(f"{scene.name}: {spec.size} points ({counts}) in {elapsed:.1f} s -> {out}")
@@ -233,10 +236,14 @@ def _do_sweep(args):
         print(f"  grasp for {spec.names[0]} in [{lo:g}, {hi:g}]")
     if summary["candidates"]:
         best = summary["candidates"][0]
-        where = ", ".join(f"{n}={best[n]:g}" for n in spec.names)
+        where = report.point_text({n: best[n] for n in spec.names}, spec)
         print(f"  most robust grasp: {where} (escape clearance {best['escape_clearance'] * 1e3:+.2f} mm); "
               f"{len(rows)} rows in candidates.csv")
     return scene, spec, out, summary, rows
+
+
+def _dimension(scene) -> int:
+    return getattr(scene, "dimension", 2)
 
 
 def _cmd_sweep(args) -> int:
@@ -287,7 +294,13 @@ def _cmd_run(args) -> int:
     scene, spec, out, summary, rows = swept
     best = _best(scene, spec, summary)
     softness = refined = None
-    if best is not None and not args.no_refine and any(n in scene.hand.PARAMS for n in spec.names):
+    notes = []
+    three = _dimension(scene) == 3
+    if three and best is not None and not args.no_refine:
+        notes.append("Refinement: not run. The optax refinement (cagejax/refine.py) works on 2D scenes only; "
+                     "the most robust 3D sweep point is the chosen grasp, re-checked on its own.")
+        print("  refine: skipped (the optax refinement works on 2D scenes only)")
+    elif best is not None and not args.no_refine and any(n in scene.hand.PARAMS for n in spec.names):
         points = [{n: c[n] for n in spec.names} for c in summary["candidates"]]
         refined = _do_refine(args, scene, spec, out, points)
         if refined.accepted:
@@ -297,19 +310,25 @@ def _cmd_run(args) -> int:
             row = {"role": "refined", "rank": 1, **point, "verdict": res.verdict, "region_distance": float("nan")}
             row.update({k: getattr(res, k) for k in rows[0] if k not in row and hasattr(res, k)})
             rows = rows + [{k: row.get(k, float("nan")) for k in rows[0]}]
+            from .store import open_dataset
+            report.feasible_region(out, open_dataset(out), scene.name, rows)   # the refined point marked too
     if best is not None:
         from .robustness import minimum_soft_thickness
+        where = report.point_text(best[0], spec)
         report.configuration(out, point_scene(scene, best[0]), best[1],
                              title=f"{'refined' if refined is not None and refined.accepted else 'most robust'} "
-                                   f"grasp: {best[1].verdict}")
-        if type(scene.hand).SOFT_THICKNESS is not None:
+                                   f"grasp ({where}): {best[1].verdict}")
+        if type(scene.hand).SOFT_THICKNESS is not None and not three:
             softness = minimum_soft_thickness(point_scene(scene, best[0]), tol=2.5e-4, max_checks=12,
                                               max_refinements=None)
             if softness.bracket:
                 print(f"  thinnest {softness.parameter} that grasps: {softness.bracket[0] * 1e3:.2f}"
                       f"-{softness.bracket[1] * 1e3:.2f} mm")
     verification = None if args.no_verify else _do_verify(args, scene, spec, out, rows)
-    path = report.write(out, scene, spec, summary, rows, best, verification, softness, refined)
+    if notes:
+        from .store import update_summary
+        update_summary(out, "notes", notes)
+    path = report.write(out, scene, spec, summary, rows, best, verification, softness, refined, notes)
     print(f"  report: {path}")
     return 0
 
@@ -432,14 +451,17 @@ def _cmd_plot(args) -> int:
     import matplotlib
     matplotlib.use("Agg")
 
-    from . import report
+    from . import candidates, report
     from .caging import check
     from .store import load, read_summary
     from .sweep import point_scene
     _writable_dir(args.dir, args.dir, "DIR", must_exist=True)
     scene, spec, store = load(args.dir)
     ds = store.dataset()
-    files = [report.feasible_region(args.dir, ds, scene.name)]
+    rows = None
+    if os.path.exists(os.path.join(args.dir, "candidates.csv")):
+        rows = candidates.read(os.path.join(args.dir, "candidates.csv"))
+    files = [report.feasible_region(args.dir, ds, scene.name, rows)]
     files += [f for f in [report.softness_curve(args.dir, ds, scene)] if f]
     if args.point:
         point = _parse_point(args.point, spec, args.dir)
@@ -451,7 +473,7 @@ def _cmd_plot(args) -> int:
         name = "best_candidate.png"
     if point is not None:
         res = check(point_scene(scene, point))
-        where = ", ".join(f"{n}={v:g}" for n, v in point.items())
+        where = report.point_text(point, spec)
         files.append(report.configuration(args.dir, point_scene(scene, point), res, name,
                                           title=f"{scene.name} at {where}: {res.verdict}"))
         print(f"{where}: {res.verdict} (escape clearance {_fmt_len(res.escape_clearance)})")

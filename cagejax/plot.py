@@ -198,16 +198,50 @@ VERDICT_COLOURS = {"grasp": ICS, "cage_only": "#56B4E9", "not_caged": "#F0E442",
                    "unknown": "#FFFFFF"}
 
 
-def _label(name: str) -> str:
-    return f"{name} (rad)" if name.endswith("theta") else f"{name} (m)"
+def axis_values(ds, name: str) -> tuple[np.ndarray, str, float]:
+    """A swept axis as drawn: ``(values, label, scale)`` with ``values = scale · stored values``.
+    Angles (``units: rad``, e.g. a finger hand's joint angles ``theta1``, ``theta2``) are drawn in
+    degrees, lengths in metres; an axis without a ``units`` attribute is taken by its name."""
+    unit = ds[name].attrs.get("units") or ("rad" if name.endswith("theta") else "m")
+    scale = 180.0 / np.pi if unit == "rad" else 1.0
+    label = f"{name} (°)" if unit == "rad" else f"{name} ({unit})"
+    return scale * np.asarray(ds[name].values, float), label, scale
 
 
-def sweep_map(ds, ax=None, title: str | None = None):
-    """Feasible region of a sweep (an xarray Dataset from :meth:`cagejax.store.SweepStore.dataset`).
+MARKERS = {"candidate": dict(marker="*", ms=13, mfc="white", mec="black", mew=1.0, ls="none"),
+           "refined": dict(marker="D", ms=8, mfc=OBJECT, mec="white", mew=1.0, ls="none"),
+           "negative_control": dict(marker="X", ms=9, mfc=ESCAPE, mec="white", mew=0.8, ls="none")}
+_ROLE_LABELS = {"candidate": "most robust grasps (1 = best)", "refined": "refined grasp",
+                "negative_control": "negative controls"}
+
+
+def _mark_rows(ax, rows, dims, scales, y_of=None):
+    """Markers of candidates.csv rows (``role`` candidate / refined / negative_control) at their
+    sweep values; candidates numbered by rank. 1-D (``y_of(row)`` gives the height): on the curve."""
+    handles = []
+    for role, style in MARKERS.items():
+        sel = [r for r in (rows or []) if r.get("role") == role]
+        if not sel:
+            continue
+        xs = [r[dims[0]] * scales[0] for r in sel]
+        ys = [y_of(r) for r in sel] if y_of is not None else [r[dims[1]] * scales[1] for r in sel]
+        handles += ax.plot(xs, ys, label=_ROLE_LABELS[role], zorder=6, **style)
+        if role == "candidate":
+            for r, x, y in zip(sel, xs, ys):
+                ax.annotate(str(r["rank"]), (x, y), xytext=(5, 5), textcoords="offset points", fontsize=7,
+                            zorder=7)
+    return handles
+
+
+def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = None):
+    """Feasible region of a sweep (an xarray Dataset from :meth:`cagejax.store.SweepStore.dataset`),
+    2D and 3D scenes alike; angle axes in degrees (:func:`axis_values`).
 
     One swept parameter: verdict bands along the axis with the escape clearance and the deformation
-    depth as curves (mm). Two: a verdict map with contours of the escape clearance (mm). More than
-    two: the first two, at the middle of the others."""
+    depth as curves (mm). Two (e.g. ``width`` × ``pad_thickness``, or a finger hand's ``theta1`` ×
+    ``theta2``): a verdict map with contours of the escape clearance (mm). More than two: the first
+    two, at the middle of the others. ``rows`` (:func:`cagejax.candidates.pick`): the most robust
+    candidates (stars, numbered by rank) and the negative controls (crosses) are marked."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
@@ -215,34 +249,43 @@ def sweep_map(ds, ax=None, title: str | None = None):
     from .caging import VERDICTS
     dims = list(ds["verdict"].dims)
     if ax is None:
-        ax = plt.subplots(figsize=(7, 3.5) if len(dims) == 1 else (6, 4.5))[1]
+        ax = plt.subplots(figsize=(7, 3.5) if len(dims) == 1 else (7.5, 4.5))[1]
     sel = {d: ds.sizes[d] // 2 for d in dims[2:]}
     v = ds.isel(sel) if sel else ds
+    if sel and rows:                    # only the rows on the drawn slice
+        at = {d: float(v[d].values) for d in sel}
+        rows = [r for r in rows if all(np.isclose(r[d], x) for d, x in at.items())]
     cmap = ListedColormap([VERDICT_COLOURS[k] for k in VERDICTS])
     handles = [Patch(fc=VERDICT_COLOURS[k], ec="0.6", label=k) for k in VERDICTS]
     if len(dims) == 1:
-        x = v[dims[0]].values
+        x, xlabel, sx = axis_values(v, dims[0])
         codes = v["verdict"].values.astype(int)
-        edges = np.concatenate([[x[0]], 0.5 * (x[1:] + x[:-1]), [x[-1]]]) if len(x) > 1 else np.array([x[0] - 1e-3, x[0] + 1e-3])
+        edges = np.concatenate([[x[0]], 0.5 * (x[1:] + x[:-1]), [x[-1]]]) if len(x) > 1 else \
+            np.array([x[0] - 1e-3 * sx, x[0] + 1e-3 * sx])
         for i, code in enumerate(codes):
-            ax.axvspan(edges[i], edges[i + 1], color=VERDICT_COLOURS[VERDICTS[code]], alpha=0.8, lw=0)
+            if code >= 0:               # a point not computed yet stays blank
+                ax.axvspan(edges[i], edges[i + 1], color=VERDICT_COLOURS[VERDICTS[code]], alpha=0.8, lw=0)
         ax.plot(x, 1e3 * v["escape_clearance"].values, "k.-", label="escape clearance (mm)")
         ax.plot(x, 1e3 * v["deformation_depth"].values, ".-", color=SOFT, label="deformation depth (mm)")
         ax.axhline(0, color="0.3", lw=0.5)
-        ax.set_xlabel(_label(dims[0]))
+        _mark_rows(ax, rows, dims, (sx,), y_of=lambda r: 1e3 * np.nan_to_num(r.get("escape_clearance", 0.0)))
+        ax.set_xlabel(xlabel)
         ax.set_ylabel("mm")
         ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=7, loc="best", framealpha=0.9)
     else:
-        x, y = v[dims[0]].values, v[dims[1]].values
-        codes = v["verdict"].values.astype(int).T
+        (x, xlabel, sx), (y, ylabel, sy) = axis_values(v, dims[0]), axis_values(v, dims[1])
+        codes = np.ma.masked_less(v["verdict"].values.astype(int).T, 0)
         ax.pcolormesh(x, y, codes, cmap=cmap, vmin=-0.5, vmax=len(VERDICTS) - 0.5, shading="nearest")
         esc = 1e3 * v["escape_clearance"].values.T
         if np.isfinite(esc).sum() > 3 and len(x) > 1 and len(y) > 1:
             cs = ax.contour(x, y, esc, colors="k", linewidths=0.7)
             ax.clabel(cs, fontsize=7, fmt="%.1f mm")
-        ax.set_xlabel(_label(dims[0]))
-        ax.set_ylabel(_label(dims[1]))
-        ax.legend(handles=handles, fontsize=7, loc="upper right", framealpha=0.9)
+            from matplotlib.lines import Line2D
+            handles.append(Line2D([], [], color="k", lw=0.7, label="escape clearance (mm)"))
+        handles += _mark_rows(ax, rows, dims, (sx, sy))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9)
     ax.set_title(title or "feasible region")
     return ax
 

@@ -293,3 +293,43 @@ def draw_pose_sequence_3d(shape, hand, poses, ax=None, ghosts: int = 4, title: s
     ax.plot(path[:, 0], path[:, 1], path[:, 2], "-", color=ESCAPE, lw=1.5, label="escape path")
     lims.append(path)
     return _finish(ax, lims, title or f"escape of {shape.name} from {hand.name}")
+
+
+def check_figure_3d(scene, result, title: str | None = None, views=((22.0, -60.0), (0.0, -90.0))):
+    """One figure of a single 3D configuration (a :class:`~cagejax.caging3d.Scene3D` and its
+    :class:`~cagejax.caging3d.CageResult3D`), the 3D counterpart of :func:`cagejax.plot.check_figure`:
+    the hand and the object at ``q_obj`` from each of ``views`` (``(elevation, azimuth)`` in degrees;
+    default a perspective and a view along the y axis, where the palm, the fingers and the object's
+    height read off directly), in mm in the hand frame. A certain escape's witness
+    (``result.witness``, centres of a chain of certainly free cells) is drawn as the object's track with
+    ghosts; the escape clearance and the deformation depth are in the title. Returns the
+    ``matplotlib.figure.Figure`` (no pyplot state)."""
+    from matplotlib.figure import Figure
+
+    pos, quat = np.asarray(scene.pose[:3], np.float64), np.asarray(scene.pose[3:7], np.float64)
+    fig = Figure(figsize=(5.2 * len(views), 5.4))
+    witness = getattr(result, "witness", None)
+    for i, (elev, azim) in enumerate(views):
+        ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
+        if witness is not None and len(witness):
+            poses = [(pos, quat)] + [(np.asarray(c, np.float64), quat) for c in witness]
+            draw_pose_sequence_3d(scene.shape, scene.hand, poses, ax=ax, title="")
+        else:
+            draw_scene_3d(scene.shape, scene.hand, pos, quat, ax=ax, title="")
+        ax.view_init(elev=elev, azim=azim)
+        if abs(elev) < 1e-9 and abs(abs(azim) - 90.0) < 1e-9:     # looking along y: its ticks collapse
+            ax.set_yticks([])
+            ax.set_ylabel("")
+        elif abs(elev) < 1e-9 and abs(azim) % 180.0 < 1e-9:      # along x
+            ax.set_xticks([])
+            ax.set_xlabel("")
+        ax.set_title(f"view: elevation {elev:g}°, azimuth {azim:g}°", fontsize=8)
+
+    def mm(v):
+        return "—" if v is None else f"{v * 1e3:+.2f} mm"
+
+    fig.suptitle((title or f"{scene.name}: {result.verdict}")
+                 + f"\nescape clearance {mm(result.escape_clearance)} (negative: penetration needed to escape), "
+                   f"deformation depth {mm(result.deformation_depth)}", fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -20,31 +20,41 @@ import os
 from .store import atomic_write
 
 UNITS = {"escape_clearance": " (m)", "deformation_depth": " (m)", "region_distance": " (steps)",
-         "pose_tolerance_translation": " (m)", "pose_tolerance_rotation": " (rad)"}
+         "pose_tolerance_translation": " (m)", "pose_tolerance_rotation": " (rad)",
+         **{f"{b}_{end}": " (m)" for b in ("escape_clearance", "deformation_depth") for end in ("lo", "hi")}}
 
 
 def save_figure(fig, path: str, dpi: int = 100) -> str:
-    """Save a figure without ever leaving a half-written file; closes it; returns ``path``."""
+    """Save a figure without ever leaving a half-written file; closes it (a pyplot one); returns
+    ``path``."""
     import matplotlib.pyplot as plt
     tmp = os.path.join(os.path.dirname(path) or ".", ".tmp-" + os.path.basename(path))
-    fig.savefig(tmp, dpi=dpi)
+    fig.savefig(tmp, dpi=dpi, format=os.path.splitext(path)[1][1:] or "png")
     os.replace(tmp, path)
     plt.close(fig)
     return path
 
 
-def feasible_region(out: str, ds, name: str) -> str:
-    """``feasible_region.png`` of a sweep Dataset."""
+def feasible_region(out: str, ds, name: str, rows: list[dict] | None = None) -> str:
+    """``feasible_region.png`` of a sweep Dataset, the candidates and negative controls (``rows`` of
+    candidates.csv) marked."""
     from .plot import sweep_map
-    ax = sweep_map(ds, title=f"{name}: feasible region")
+    ax = sweep_map(ds, title=f"{name}: feasible region", rows=rows)
     ax.figure.tight_layout()
     return save_figure(ax.figure, os.path.join(out, "feasible_region.png"))
 
 
 def configuration(out: str, scene, result, filename: str = "best_candidate.png", title: str | None = None) -> str:
-    """The picture of one configuration (workspace + escape path, C-space slice, voxel view)."""
-    from .plot import check_figure
-    return save_figure(check_figure(scene, result, title=title), os.path.join(out, filename))
+    """The picture of one configuration: 2D, the workspace + escape path, a C-space slice and the
+    voxel view (:func:`cagejax.plot.check_figure`); 3D, the hand and the object from two views, with
+    the escape witness where there is one (:func:`cagejax.plot3d.check_figure_3d`)."""
+    if getattr(scene, "dimension", 2) == 3:
+        from .plot3d import check_figure_3d
+        fig = check_figure_3d(scene, result, title=title)
+    else:
+        from .plot import check_figure
+        fig = check_figure(scene, result, title=title)
+    return save_figure(fig, os.path.join(out, filename))
 
 
 def _table(rows: list[dict]) -> list[str]:
@@ -114,7 +124,10 @@ def certified_points(name: str, values: list[float], verdicts: list[str] | None)
 def _robustness(best, softness, softness_plot: bool) -> list[str]:
     point, res = best
     lines = ["## Robustness", ""]
-    if res.pose_tolerance_translation is not None:
+    if not hasattr(res, "pose_tolerance_translation"):
+        lines += ["Pose-error tolerances are not computed by 3D checks yet; the robustness of this grasp is its "
+                  "distance to the region's boundary in the sweep (`region_distance`) and its escape clearance.", ""]
+    elif res.pose_tolerance_translation is not None:
         lines += ["Pose-error tolerance of this grasp (certified lower bounds: the hand closing on an "
                   "object mis-placed by this much still cages and grasps it):", "",
                   f"- translation: {res.pose_tolerance_translation * 1e3:.2f} mm",
@@ -146,19 +159,39 @@ def _refinement(res) -> list[str]:
             "![refinement trace](refine.png)", ""]
 
 
+def point_text(point: dict, spec, sep: str = "=") -> str:
+    """A sweep point for people: ``width=0.07``; an angle axis (unit rad) in degrees with its stored
+    value, ``theta1=30° (0.5236 rad)``."""
+    units = dict(zip(spec.names, spec.units or ()))
+    return ", ".join(f"{n}{sep}{math.degrees(v):.4g}° ({v:.4g} rad)" if units.get(n) == "rad" else f"{n}{sep}{v:g}"
+                     for n, v in point.items())
+
+
+def _axes_text(spec) -> str:
+    """The swept axes with their units (angles: rad as stored, degrees as drawn)."""
+    units = spec.units or ("",) * len(spec.names)
+    return ", ".join(f"{n} ({'rad; drawn in degrees' if u == 'rad' else u})" if u else n
+                     for n, u in zip(spec.names, units))
+
+
 def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, verification: dict | None = None,
-          softness=None, refined=None) -> str:
+          softness=None, refined=None, notes: list[str] | None = None) -> str:
     """``report.md``: what was swept and found, the feasible-region picture, the candidates, the
     refinement (``refined``: a :class:`cagejax.refine.RefineResult`), the chosen grasp (``best =
     (point, result)``, re-checked on its own grid) with its robustness (pose tolerances; ``softness``:
     a :class:`cagejax.robustness.SoftThickness`; softness.png if the sweep drew it) and, when given,
-    the physics verification (``verification``: the ``verification`` entry of summary.json)."""
+    the physics verification (``verification``: the ``verification`` entry of summary.json). ``notes``:
+    the steps of the run that were not done and why (a 3D scene: no refinement, no physics yet), in a
+    section of their own. 2D and 3D scenes alike."""
+    three = getattr(scene, "dimension", 2) == 3
     lines = [f"# {scene.name}", ""]
     if scene.config and scene.config.get("description"):
         lines += [scene.config["description"], ""]
     counts = ", ".join(f"{k} {n}" for k, n in summary["verdict_counts"].items() if n)
-    lines += [f"Sweep of {', '.join(spec.names)}: {summary['points']} points ({counts}) in "
-              f"{summary['seconds']:.1f} s on {summary.get('devices', 1)} device(s).", ""]
+    lines += [f"Sweep of {_axes_text(spec)}: {summary['points']} points ({counts}) in "
+              f"{summary['seconds']:.1f} s on {summary.get('devices', 1)} device(s)"
+              + (" — a 3D scene: every point is a certified check3d of its own (cagejax check at that point)"
+                 if three else "") + ".", ""]
     if summary.get("grasp_interval"):
         lines += certified_points(spec.names[0], list(summary["axes"][spec.names[0]]), summary.get("verdicts"))
     lines += ["![feasible region](feasible_region.png)", "", "## Candidates", ""]
@@ -167,22 +200,41 @@ def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, ver
         lines += _refinement(refined)
     if best is not None:
         point, res = best
-        where = ", ".join(f"{n} = {v:g}" for n, v in point.items())
-        depth = res.deformation_depth if res.deformation_depth is not None else float("nan")
+        where = point_text(point, spec, " = ")
         kind = "Refined grasp" if refined is not None and refined.accepted else "Most robust grasp"
+        esc = "—" if res.escape_clearance is None else f"{res.escape_clearance * 1e3:+.2f} mm"
+        how = ("the least penetration of the rigid parts an escape needs" + ("" if three else "; the orange path"))
         lines += [f"## {kind}", "",
                   f"{where}, re-checked on its own grid: verdict **{res.verdict}**, escape clearance "
-                  f"{res.escape_clearance * 1e3:+.2f} mm (the least penetration of the rigid parts an escape "
-                  f"needs; the orange path), deformation depth {depth * 1e3:.2f} mm.", "",
-                  "![most robust grasp](best_candidate.png)", ""]
+                  f"{esc} ({how}), deformation depth "
+                  + ("—" if res.deformation_depth is None else f"{res.deformation_depth * 1e3:.2f} mm") + ".", ""]
+        lines += _bounds_text(res)
+        lines += ["![most robust grasp](best_candidate.png)", ""]
         lines += _robustness(best, softness, os.path.exists(os.path.join(out, "softness.png")))
+    if notes:
+        lines += ["## Not done in this run", ""] + [f"- {n}" for n in notes] + [""]
     if verification is None:
-        lines += ["Physics verification was not run.", ""]
+        if not notes or not any(n.startswith("Physics") for n in notes):
+            lines += ["Physics verification was not run.", ""]
     else:
         lines += verification_section(verification)
     path = os.path.join(out, "report.md")
     atomic_write(path, "\n".join(lines))
     return path
+
+
+def _bounds_text(res) -> list[str]:
+    """The certified intervals of a result that carries them (``*_bounds``, m), in words."""
+    parts = []
+    for key, label in (("escape_clearance_bounds", "escape clearance"),
+                       ("deformation_depth_bounds", "deformation depth"),
+                       ("interference_clearance_bounds", "clearance of the pose to the rigid parts")):
+        b = getattr(res, key, None)
+        if b is None:
+            continue
+        ends = ["−∞" if v is None or v == -math.inf else "+∞" if v == math.inf else f"{v * 1e3:+.3f}" for v in b]
+        parts.append(f"{label} in [{ends[0]}, {ends[1]}] mm")
+    return ["Certified intervals: " + "; ".join(parts) + ".", ""] if parts else []
 
 
 def _pct(x) -> str:
