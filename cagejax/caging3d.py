@@ -1,39 +1,69 @@
-"""The certified caging-based-grasp check in 3D, for objects whose rotations do not matter (the sphere).
+"""The certified caging-based-grasp check in 3D, on sparse cells of the object's pose space.
 
-A sphere is invariant under every rotation (symmetry ``"all"``), so the set it occupies depends on its
-centre only and its C-space is the translation space R³: the check runs on cells of a box of
-translations, with rotation radius 0 and the identity rotation in the clearance kernel
-(:mod:`cagejax.cspace.clearance3d`, evaluated on the sphere's skeleton: its centre with radius ``r``,
-covering error 0). Other 3D shapes need rotation cells; :func:`check3d` refuses them.
+**Pose spaces.** Which poses must be told apart depends on the object's symmetry
+(:meth:`cagejax.shapes3d.base.Shape3D.symmetry`):
 
-Pipeline of :func:`check3d` (hand frame throughout; the certificate of the 2D sparse engine,
-:mod:`cagejax.cspace.sparse`, whose cell tree and graph it uses):
+- ``"all"`` (the sphere): only its centre matters; C-space = translations R³ (m³).
+- ``("revolution", flip)`` (cylinders, torus, dumbbell, bulb, cup, a spheroid): only the direction
+  of its axis matters; C-space = translations × directions S² (``flip``: a body also symmetric about
+  its mid-plane, so ``d`` and ``−d`` are the same pose and the directions are S²/±, the projective
+  plane). A direction ``d`` is placed by the shortest rotation taking z to ``d``.
+- a finite group (cuboid, general ellipsoid): C-space = translations × SO(3), unit quaternions with
+  ``q ≡ −q``. The whole of SO(3) is covered; the symmetric copies ``q·g`` of a pose are explored
+  as distinct points (sound: a path of the quotient lifts to SO(3), so caging and escape are the same
+  questions there; the cost is ``|G|`` times that of one zone).
 
-1. ``q_obj ∈ Cfree`` by the bounds of the zero-size cell at the object's centre (exact up to the
-   float32 rounding allowance for a sphere).
-2. Root cells: the box of the parts' bounding box (rigid ∪ soft) grown by the circumradius ρ and a
-   margin, ``resolution / 2^coarse_levels`` cells per axis, its outer layer *distant* (farther than ρ
-   from every part: certainly free and outside the hand). Every root cell is evaluated.
-3. ``K⁺`` (cells with ``upper >= 0`` for the rigid parts) joined by faces to the cells containing
-   ``q_obj`` reaching no distant cell ⇒ certainly caged; ``K⁻`` (``lower > 0``) reaching one ⇒
-   certainly escapes (the witness is that chain of cells). Soft condition on the rigid ∪ soft bounds:
-   certain if every cell of ``K⁺`` has ``upper' < 0``, certainly false if a cell of ``K⁻`` has
-   ``lower' > 0``.
-4. Otherwise the boundary cells of ``K⁺`` (``lower <= 0 <= upper``, for a condition still open) are
-   split into octants (first those the likelier answer needs, as in the 2D engine), twice in a row,
-   and 3. is redone; until each condition is certain, or its certified interval is narrower than
-   ``tolerance``, or the finest level / the caps are hit (``unknown``, naming the open condition).
+Rotation cells are the cube-surface cells of :mod:`cagejax.poses.so3_cells` (directions: the 6 or 3
+faces of the cube-sphere; rotations: the 4 faces of the quaternion cube), with exact per-cell
+geodesic radii. A cell of the pose space = (translation box at a level per axis) × (rotation cell at
+one level); it is a leaf of a tree whose roots are ``resolution / 2^coarse_levels`` translation cells
+per axis times the rotation cells at level 0 of base ``rotation_base``.
 
-Intervals and measures as in 2D: the escape clearance between the bottlenecks of the lower and the
-upper field (caged iff negative), the deformation depth between ``-max_{K⁺} upper'`` and
-``-max lower'`` over ``K⁻`` and the zero-size cell at ``q_obj`` (soft iff positive);
-``capture_measure`` is the volume (m³) of the nominal ``ICS(q_obj)`` (translations only: a sphere has
-no rotation to count).
+**Adjacency.** Two leaves are joined iff they share a piece of a facet of positive measure: same
+rotation cell and translation boxes sharing a face piece, or same translation box and rotation cells
+sharing a facet piece — inside one cube face by integer boxes, across cube faces (and across the
+``q ≡ −q`` / ``d ≡ −d`` identification) by the explicit gluing of
+:class:`cagejax.poses.so3_cells.CubeSurfaceCells` applied to integer boxes at the finest level.
+Every joined pair's closed pose sets meet (a certainly free chain is a continuous free path), and
+the leaves whose closures hold any one pose are joined among themselves through such facets (a
+product of translation boxes and rotation cells, each facet-connected around a point), so a
+continuous path meets a chain of joined leaves (no edge is missing for the caging proof).
 
-**Poses.** ``Scene3D.pose`` = ``(x, y, z, qw, qx, qy, qz)``: the object's centre (m) and unit
+**Certificate** (as the 2D sparse engine, :mod:`cagejax.cspace.sparse`, whose tree and graph it
+uses). Each cell's clearance bounds come from :mod:`cagejax.cspace.clearance3d` at its centre pose
+with the motion bound ``δ = |translation half-widths| + 2ρ·sin(α/2)`` (``α`` the rotation cell's
+radius, ρ the circumradius) and the boundary-sample (or skeleton) covering error.
+
+1. ``q_obj ∈ Cfree`` by the zero-size cell at ``q_obj``, finer samples until decided.
+2. A lazy flood of ``K⁺`` (cells with rigid ``upper >= 0``) from the leaves holding ``q_obj``; cells
+   next to the flood are evaluated in batches; *distant* cells (translation box farther than ρ from
+   the parts' bounding box) are certainly free and outside the hand and stop the flood.
+3. ``K⁺`` closed ⇒ caged; the certainly free cells (``lower > 0``) joined to ``q_obj`` (``K⁻``)
+   reaching a distant cell ⇒ escapes (witness: that chain of cells). Soft condition on the
+   rigid ∪ soft bounds: certain if every cell of ``K⁺`` has ``upper' < 0``, false if a cell of ``K⁻``
+   has ``lower' > 0``.
+4. Otherwise the boundary cells of ``K⁺`` are refined along the term that dominates their
+   uncertainty: the translation half-diagonal (split the widest translation axes), the rotation term
+   ``2ρ sin(α/2)`` (split the rotation cell into its 4 or 8 children) or the sample error (halve the
+   sample spacing), first those the likelier answer needs (a tube around the best candidate escape,
+   or the cage and its mouths), ``burst`` times in a row; until each condition is certain, or its
+   certified interval is narrower than ``tolerance``, or the finest levels / the caps are hit
+   (``unknown`` naming the open condition and ``stats['stopped']``).
+
+Intervals (m) as in 2D: escape clearance between the bottlenecks of the lower and the upper field,
+deformation depth between ``-max_{K⁺} upper'`` and ``-max lower'`` over ``K⁻`` and ``q_obj``.
+
+**Measures.** ``capture_measure`` = the measure of the nominal ``ICS(q_obj)``: the sum over its cells
+of translation volume × rotation measure, in ``capture_measure_unit``: ``m^3`` (sphere), ``m^3*sr``
+(directions: solid angle, exact per cell; with the flip the directions up to sign, 2π sr in all) or
+``m^3*SO(3) fraction`` (rotations: the cell's share of the Haar measure of SO(3), 1 in all, by
+Gauss–Legendre quadrature per cell).
+
+**Poses.** ``Scene3D.pose`` = ``(x, y, z, qw, qx, qy, qz)``: the object's origin (m) and unit
 quaternion (MuJoCo order) in the hand frame; ``hand_pose`` the same for the hand in the world. The
-check works in the hand frame, so ``hand_pose`` changes nothing it computes; the sphere's quaternion
-changes nothing either (``q`` and ``−q`` alike).
+check works in the hand frame, so ``hand_pose`` changes nothing it computes; ``q`` and ``−q`` are the
+same pose. ``witness``: ``[L, 3]`` translations for the sphere, ``[L, 7]`` poses
+``(x, y, z, qw, qx, qy, qz)`` otherwise (cell centres, hand frame).
 """
 
 from __future__ import annotations
@@ -43,11 +73,16 @@ import math
 import time
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
-    _Graph, _Tree, _local_focus
+    _Graph, _Tree
+from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
+from .shapes3d import SHAPES_3D
 from .shapes3d.base import Shape3D
+
 
 def _within(value, bounds):
     """``value`` clipped to the certified interval ``bounds = [lo, hi]`` (None ends are open)."""
@@ -57,18 +92,23 @@ def _within(value, bounds):
     return float(min(max(value, -math.inf if lo is None else lo), math.inf if hi is None else hi))
 
 
-SUPPORTED_SHAPES = ("sphere",)       # 3D shapes whose certified check exists: C-space = translations R³
+SUPPORTED_SHAPES = tuple(SHAPES_3D)      # every 3D shape of the library has a certified check
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
+CAPTURE_UNITS = {"translations": "m^3", "directions": "m^3*sr", "rotations": "m^3*SO(3) fraction"}
 
 
 @dataclasses.dataclass(frozen=True)
 class GridSpec3D:
     """How finely to look in 3D. ``resolution``: target cells along x, y, z over the box around the
     hand; the root cells are ``resolution / 2^coarse_levels`` per axis, and a cell may be halved
-    ``coarse_levels + max_refinements + extra_levels`` times along each axis. ``tolerance`` (m): a
-    condition whose certified interval around its threshold is narrower stops being refined
-    (``unknown``). ``max_cells``: evaluated cells; ``max_seconds``: wall time of the refinement
-    (both caps give ``unknown`` with the reason)."""
+    ``coarse_levels + max_refinements + extra_levels`` times along each translation axis.
+    ``rotation_base``: intervals per cube-face coordinate of the root rotation cells (None: 2; about
+    30° cells for directions, 71° for rotations); ``rotation_levels``: how many times a rotation cell
+    may be split (None: 6 for directions, 5 for rotations). ``sample_spacing`` (m): the boundary
+    sample spacing of root cells (None: the mean root cell width), halved up to ``spacing_steps``
+    times. ``tolerance`` (m): a condition whose certified interval around its threshold is narrower
+    stops being refined (``unknown``). ``max_cells``: evaluated cells; ``max_seconds``: wall time of
+    the refinement (both caps give ``unknown`` with the reason)."""
     resolution: tuple[int, int, int] = (64, 64, 64)
     coarse_levels: int = 2
     max_refinements: int = 2
@@ -77,12 +117,16 @@ class GridSpec3D:
     max_cells: int = 1_000_000
     max_seconds: float = 60.0
     burst: int = 2
+    rotation_base: int | None = None
+    rotation_levels: int | None = None
+    sample_spacing: float | None = None
+    spacing_steps: int = 6
 
 
 @dataclasses.dataclass(frozen=True)
 class Scene3D:
     """One 3D hand configuration and object pose (module docstring, *Poses*): ``shape`` a 3D shape
-    (a sphere: :data:`SUPPORTED_SHAPES`), ``hand`` a 3D hand (:mod:`cagejax.hands3d`), ``pose`` and
+    (:data:`SUPPORTED_SHAPES`), ``hand`` a 3D hand (:mod:`cagejax.hands3d`), ``pose`` and
     ``hand_pose`` 7-tuples ``(x, y, z, qw, qx, qy, qz)`` (m; unit quaternion)."""
     shape: Shape3D
     pose: tuple
@@ -100,7 +144,7 @@ class Scene3D:
 
 
 class UnsupportedShape(ValueError):
-    """A 3D shape whose certified check does not exist yet (its rotations matter)."""
+    """A 3D shape whose certified check does not exist (its symmetry is not one the engine knows)."""
 
 
 def translation_box(shape: Shape3D, hand, spec: GridSpec3D):
@@ -128,138 +172,591 @@ def box_contains(scene: Scene3D, pos) -> bool:
 @dataclasses.dataclass(frozen=True)
 class CageResult3D(SparseResult):
     """Result of :func:`check3d`: the sparse engine's result (:class:`cagejax.cspace.sparse.SparseResult`:
-    verdict, conditions, measures in m, certified ``*_bounds``, ``undecided``, ``witness`` as centres
-    ``[L, 3]``, m, hand frame) with ``capture_measure`` a volume (m³) and the requested ``resolution``."""
+    verdict, conditions, measures in m, certified ``*_bounds``, ``undecided``, ``witness``, see the
+    module docstring) with ``capture_measure`` in ``capture_measure_unit`` (module docstring,
+    *Measures*) and the requested ``resolution``."""
     resolution: list = dataclasses.field(default_factory=list)
+    capture_measure_unit: str = "m^3"
 
     def to_json(self) -> dict:
         d = super().to_json()
         d["resolution"] = self.resolution
-        d["capture_measure_unit"] = "m^3"
+        d["capture_measure_unit"] = self.capture_measure_unit
         return d
 
 
-class _Cells:
-    """The tree of translation cells, its face-adjacency edges and the kernel calls of one check."""
+def pose_space_kind(shape: Shape3D) -> tuple[str, bool]:
+    """``(kind, flip)``: ``"translations"`` (symmetry ``"all"``), ``"directions"`` (a body of
+    revolution; ``flip`` when also symmetric about its mid-plane) or ``"rotations"`` (a finite
+    group)."""
+    sym = shape.symmetry()
+    if isinstance(sym, str) and sym == "all":
+        return "translations", False
+    if isinstance(sym, tuple) and len(sym) == 2 and sym[0] == "revolution":
+        return "directions", bool(sym[1])
+    if isinstance(sym, (tuple, list, np.ndarray)) and len(sym) >= 1 and np.shape(np.asarray(sym, float))[-1] == 4:
+        return "rotations", False
+    raise UnsupportedShape(f"shape {shape.name!r}: symmetry {sym!r} is none of 'all', ('revolution', flip) or a "
+                           "tuple of unit quaternions")
+
+
+def _quat_from_z(d: np.ndarray) -> np.ndarray:
+    """``[N, 4]``: the shortest rotation taking z to the unit directions ``d[N, 3]`` (a half turn about x
+    for ``d = −z``), float64."""
+    d = np.asarray(d, np.float64).reshape(-1, 3)
+    q = np.stack([1.0 + d[:, 2], -d[:, 1], d[:, 0], np.zeros(len(d))], 1)
+    opposite = q[:, 0] < 1e-9
+    q[opposite] = [0.0, 1.0, 0.0, 0.0]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def _rotate_z(q) -> np.ndarray:
+    """``R(q)·z`` of a unit quaternion ``q[4]`` (the axis of a body of revolution), float64."""
+    w, x, y, z = (float(v) for v in q)
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+_GL = np.polynomial.legendre.leggauss(4)
+
+
+class PoseSpace3D:
+    """Translations (a box of root cells, per-axis levels) × rotation cells (``rot``, one level per cell,
+    all face coordinates split together), laid out for :class:`cagejax.cspace.sparse._Tree`: axes
+    0–2 translation units, axes 3… rotation units at the finest rotation level, cube face ``f``
+    occupying ``[f·N, (f + 1)·N)`` on axis 3 (``N`` = intervals per face coordinate at the finest
+    level). The tree only stores and splits integer boxes; geometry, adjacency and measures are here."""
+
+    def __init__(self, kind: str, flip: bool, lower, root_width, root_shape, t_levels: int, rho: float,
+                 base: int, r_levels: int):
+        self.kind = kind
+        self.radius = float(rho)
+        self.lower = np.asarray(lower, np.float64)
+        self.root_width = np.asarray(root_width, np.float64)
+        self.t_root = tuple(int(v) for v in root_shape)
+        self.t_max = int(t_levels)
+        if kind == "translations":
+            self.rot, self.k, self.r_max, self.N, self.base = None, 0, 0, 1, 1
+        else:
+            self.rot: CubeSurfaceCells = direction_cells(base, flip) if kind == "directions" else rotation_cells(base)
+            self.k = self.rot.dim - 1
+            self.r_max = int(r_levels)
+            self.base = int(base)
+            self.N = self.rot.side(self.r_max)
+        r_shape = () if not self.k else (self.rot.faces * self.base,) + (self.base,) * (self.k - 1)
+        d = 3 + self.k
+        self.tree_space = PlanarCells(tuple(self.lower) + (0.0,) * self.k, tuple(self.root_width) + (1.0,) * self.k,
+                                      self.t_root + r_shape, (False,) * d, (self.t_max,) * 3 + (self.r_max,) * self.k,
+                                      self.radius, 3)
+        self.t_upr = 1 << self.t_max
+        self.r_upr = 1 << self.r_max
+
+    # -- translations -------------------------------------------------------------------------------
+    def half_widths(self, level) -> np.ndarray:
+        return 0.5 * self.root_width / np.left_shift(1, np.asarray(level, np.int64)[..., :3])
+
+    def centres(self, level, index) -> np.ndarray:
+        return self.lower + (2 * np.asarray(index, np.float64)[..., :3] + 1) * self.half_widths(level)
+
+    def translation_box(self, level, index):
+        hw, c = self.half_widths(level), self.centres(level, index)
+        return c - hw, c + hw
+
+    # -- rotations ----------------------------------------------------------------------------------
+    def _groups(self, level):
+        lv = np.asarray(level)[:, 3]
+        for r in np.unique(lv):
+            yield int(r), np.flatnonzero(lv == r)
+
+    def rot_cells(self, r: int, index) -> np.ndarray:
+        """``[n, dim]`` cells of :attr:`rot` at level ``r`` (face, indices) of tree rows ``index``."""
+        idx = np.asarray(index, np.int64)[:, 3:]
+        side = self.rot.side(r)
+        return np.concatenate([idx[:, :1] // side, idx[:, :1] % side, idx[:, 1:]], 1)
+
+    def rotation(self, level, index) -> tuple[np.ndarray, np.ndarray]:
+        """Centre quaternions ``[n, 4]`` and exact geodesic radii ``α[n]`` (rad) of the cells' rotations."""
+        n = len(level)
+        quat = np.tile(np.asarray(IDENTITY), (n, 1))
+        alpha = np.zeros(n)
+        if not self.k:
+            return quat, alpha
+        for r, sel in self._groups(level):
+            cells = self.rot_cells(r, np.asarray(index)[sel])
+            c = self.rot.centre(r, cells)
+            quat[sel] = _quat_from_z(c) if self.kind == "directions" else c
+            alpha[sel] = self.rot.radius(r, cells)
+        return quat, alpha
+
+    def rotation_measure(self, level, index) -> np.ndarray:
+        """Measure of each cell's rotations: 1 (translations only), the solid angle (sr, exact) or the
+        fraction of SO(3)'s Haar measure (4-point Gauss–Legendre per axis of the face box; the density
+        on a face of the quaternion cube is ``(1 + |u|²)^−2``, the 4 faces together ``π²``)."""
+        n = len(level)
+        out = np.ones(n)
+        if not self.k:
+            return out
+        for r, sel in self._groups(level):
+            lo, hi = self.rot.box(r, self.rot_cells(r, np.asarray(index)[sel]))
+            if self.kind == "directions":
+                f = lambda u, v: np.arctan(u * v / np.sqrt(1 + u * u + v * v))  # noqa: E731
+                out[sel] = (f(hi[:, 0], hi[:, 1]) - f(lo[:, 0], hi[:, 1]) - f(hi[:, 0], lo[:, 1])
+                            + f(lo[:, 0], lo[:, 1]))
+            else:
+                x, w = _GL
+                mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)          # [n, 3]
+                pts = mid[:, None, :] + half[:, None, :] * x[None, :, None]   # [n, 4, 3]
+                u0, u1, u2 = pts[:, :, None, None, 0], pts[:, None, :, None, 1], pts[:, None, None, :, 2]
+                ww = w[:, None, None] * w[None, :, None] * w[None, None, :]
+                dens = (1 + u0 ** 2 + u1 ** 2 + u2 ** 2) ** -2
+                out[sel] = np.sum(dens * ww, (1, 2, 3)) * np.prod(half, 1) / math.pi ** 2
+        return out
+
+    def rotation_of_pose(self, quat) -> np.ndarray | None:
+        """The point of :attr:`rot` for the object quaternion ``quat[4]``: its axis direction, or itself."""
+        if not self.k:
+            return None
+        q = np.asarray(quat, np.float64)
+        q = q / np.linalg.norm(q)
+        return _rotate_z(q) if self.kind == "directions" else q
+
+    # -- the tree's integer boxes -------------------------------------------------------------------
+    def roots(self, lo: np.ndarray) -> np.ndarray:
+        """Root cell ids of probe boxes with lower corners ``lo[Q, d]`` (units)."""
+        upr = np.array([self.t_upr] * 3 + [self.r_upr] * self.k, np.int64)
+        return np.ravel_multi_index(tuple((np.floor(lo).astype(np.int64) // upr).T), self.tree_space.root_shape)
+
+    def neighbours(self, tree: _Tree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs ``(cell, leaf)``: every leaf sharing a positive-measure facet piece with each cell of
+        ``ids`` (module docstring, *Adjacency*)."""
+        lo, hi = tree.lo[ids], tree.hi[ids]
+        total = np.asarray(self.t_root, np.int64) * self.t_upr
+        rows, qlos, qhis = [], [], []
+        for a in range(3):
+            for s in (-1, 1):
+                qlo, qhi = lo.copy(), hi.copy()
+                qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
+                ok = (qlo[:, a] >= 0) & (qlo[:, a] < total[a])
+                qhi[:, a] = qlo[:, a] + 1
+                rows.append(np.flatnonzero(ok))
+                qlos.append(qlo[ok])
+                qhis.append(qhi[ok])
+        if self.k:
+            for r, face, rlo, rhi in self._rotation_probes(lo[:, 3:], hi[:, 3:]):
+                qlo, qhi = lo[r].copy(), hi[r].copy()
+                qlo[:, 3:], qhi[:, 3:] = rlo, rhi
+                qlo[:, 3] += face * self.N
+                qhi[:, 3] += face * self.N
+                rows.append(r)
+                qlos.append(qlo)
+                qhis.append(qhi)
+        r = np.concatenate(rows)
+        qlo, qhi = np.concatenate(qlos), np.concatenate(qhis)
+        qi, leaf = _overlapping(tree, qlo, qhi, self.roots(qlo))
+        return ids[r[qi]], leaf
+
+    def _rotation_probes(self, lo: np.ndarray, hi: np.ndarray):
+        """One-unit-thick boxes just beyond each facet of the rotation boxes ``[lo, hi)`` (units, axis 3
+        offset by the face): ``(rows, face, probe_lo, probe_hi)`` with local face coordinates; a facet
+        on a cube-face side is carried to the glued face (:class:`CubeSurfaceCells` gluing)."""
+        rot, N, K = self.rot, self.N, self.k
+        face = lo[:, 0] // N
+        llo, lhi = lo.copy(), hi.copy()
+        llo[:, 0] -= face * N
+        lhi[:, 0] -= face * N
+        axis, sigma = rot._axis_sign(face)
+        others_f = rot._others(axis)                                         # [n, K]
+        for k in range(K):
+            for s in (-1, 1):
+                inside = (lhi[:, k] < N) if s > 0 else (llo[:, k] > 0)
+                r = np.flatnonzero(inside)
+                qlo, qhi = llo[r].copy(), lhi[r].copy()
+                qlo[:, k] = lhi[r, k] if s > 0 else llo[r, k] - 1
+                qhi[:, k] = qlo[:, k] + 1
+                yield r, face[r], qlo, qhi
+                r = np.flatnonzero(~inside)
+                if not len(r):
+                    continue
+                # from face (f, σ) through u_k = s into face (m, s), m = others(f)[k]; with the
+                # identification v ≡ −v a face (m, −1) is (m, +1) with every coordinate negated
+                m = others_f[r, k]
+                flip = rot.antipodal and s < 0
+                new_sign = np.ones_like(m) if rot.antipodal else np.full_like(m, s)
+                sig_new = -sigma[r] if flip else sigma[r]
+                others_m = rot._others(m)                                    # [len(r), K]
+                qlo = np.empty((len(r), K), np.int64)
+                qhi = np.empty((len(r), K), np.int64)
+                rows = np.arange(len(r))
+                for j in range(K):
+                    ax = others_m[:, j]
+                    is_f = ax == axis[r]
+                    pos = np.argmax(others_f[r] == ax[:, None], axis=1)
+                    clo, chi = llo[r][rows, pos], lhi[r][rows, pos]
+                    if flip:
+                        clo, chi = N - chi, N - clo
+                    side = np.where(sig_new > 0, N - 1, 0)
+                    qlo[:, j] = np.where(is_f, side, clo)
+                    qhi[:, j] = np.where(is_f, side + 1, chi)
+                yield r, rot._face_id(m, new_sign), qlo, qhi
+
+    def containing(self, tree: _Tree, pos, quat) -> np.ndarray:
+        """Leaves whose closed cell holds (up to 1e-6 units in translation and 1e-9 rad in rotation) the
+        pose ``(pos, quat)``."""
+        unit = self.root_width / self.t_upr
+        u = (np.asarray(pos, np.float64) - self.lower) / unit
+        eps = 1e-6
+        total = np.asarray(self.t_root, np.float64) * self.t_upr
+        corners = np.stack(np.meshgrid(*[[-eps, eps]] * 3, indexing="ij"), -1).reshape(-1, 3)
+        t = np.clip(u[None] + corners, 0.5 * eps, total - 0.5 * eps)
+        if self.k:
+            v = self.rotation_of_pose(quat)
+            cells = self.rot.cells_meeting_ball(self.r_max, v, 1e-9)
+            inside = self.rot.contains(self.r_max, cells, np.broadcast_to(v, cells.shape))
+            cells = cells[inside] if inside.any() else self.rot.locate(self.r_max, v)[None]
+            r = np.concatenate([cells[:, :1] * self.N + cells[:, 1:2], cells[:, 2:]], 1).astype(np.float64) + 0.5
+            t = np.repeat(t, len(r), 0)
+            r = np.tile(r, (len(corners), 1))
+            p = np.concatenate([t, r], 1)
+        else:
+            p = t
+        _, leaf = _overlapping(tree, p, p + 1e-9, self.roots(p))
+        return np.unique(leaf)
+
+    def describe(self) -> str:
+        if self.kind == "translations":
+            return "R3 (translations; the object's rotations leave it unchanged)"
+        if self.kind == "directions":
+            what = "S2/+-" if self.rot.antipodal else "S2"
+            return f"R3 x {what} (translations x axis directions of a body of revolution)"
+        return "R3 x SO(3) (translations x rotations, q = -q)"
+
+
+def _overlapping(tree: _Tree, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Leaves overlapping the query boxes ``[qlo, qhi)`` (units, ``[Q, d]``), each within the root cell
+    ``root[Q]``: pairs ``(query, leaf)``. As :meth:`_Tree.overlapping`, but each step of the descent
+    visits only the children that overlap (per split axis the lower half, the upper half or both), so
+    the work follows the number of overlaps, not ``2^d`` children per level."""
+    d = tree.lo.shape[1]
+    q = np.arange(len(root))
+    node = np.asarray(root, np.int64)
+    found_q, found_c = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    while len(q):
+        isleaf = tree.child[node] < 0
+        found_q.append(q[isleaf])
+        found_c.append(node[isleaf])
+        q, node = q[~isleaf], node[~isleaf]
+        if not len(q):
+            break
+        c0 = tree.child[node]
+        mask = (tree.level[c0] - tree.level[node]).astype(np.int64)          # split axes: 1
+        bitpos = np.cumsum(mask, 1) - mask
+        mid = (tree.lo[node] + tree.hi[node]) // 2
+        code = np.zeros(len(q), np.int64)
+        for a in range(d):
+            split = mask[:, a] == 1
+            low = qlo[q, a] < mid[:, a]
+            up = qhi[q, a] > mid[:, a]
+            both = split & low & up
+            code = code + np.where(split & ~low, 1, 0) * (1 << bitpos[:, a])
+            if both.any():
+                rep = np.where(both, 2, 1)
+                second = np.zeros(int(rep.sum()), bool)
+                second[np.cumsum(rep)[both] - 1] = True
+                idx = np.repeat(np.arange(len(q)), rep)
+                q, c0, mask, bitpos, mid = q[idx], c0[idx], mask[idx], bitpos[idx], mid[idx]
+                code = code[idx] + np.where(second, 1, 0) * (1 << bitpos[:, a])
+        node = c0 + code
+    return np.concatenate(found_q), np.concatenate(found_c)
+
+
+def _reached(n, src, dst, nodes, seeds) -> np.ndarray:
+    """Mask of the nodes joined to a seed (itself in ``nodes``) through ``nodes`` (undirected edges)."""
+    seeds = seeds[nodes[seeds]]
+    out = np.zeros(n, bool)
+    if not len(seeds):
+        return out
+    keep = nodes[src] & nodes[dst]
+    idx = np.flatnonzero(nodes)
+    local = np.full(n, -1, np.int64)
+    local[idx] = np.arange(len(idx))
+    g = coo_matrix((np.ones(int(keep.sum()), np.int8), (local[src[keep]], local[dst[keep]])),
+                   shape=(len(idx), len(idx))).tocsr()
+    _, lab = connected_components(g, directed=False)
+    full = np.full(n, -1, np.int64)
+    full[idx] = lab
+    return np.isin(full, full[seeds]) & (full >= 0)
+
+
+class _Engine:
+    """State of one 3D check: the pose space, the tree of cells, the edge set, the per-step geometries."""
 
     def __init__(self, scene: Scene3D):
         spec = scene.grid
         self.spec = spec
-        lower, width, shape, bbox = translation_box(scene.shape, scene.hand, spec)
-        levels = spec.coarse_levels + spec.max_refinements + spec.extra_levels
-        rho = float(scene.shape.circumradius())
-        self.space = PlanarCells(tuple(lower), tuple(width), shape, (False,) * 3, (levels,) * 3, rho, 3)
-        upper = lower + width * np.asarray(shape)
-        self.geom = _cl3.geometry(scene.shape, scene.hand.rigid_parts(), scene.hand.soft_parts(), rho,
-                                  translation_box=np.stack([lower, upper]), use_skeleton=True)
-        self.tree = _Tree(self.space)
-        self.bbox = bbox
+        shape = scene.shape
+        kind, flip = pose_space_kind(shape)
+        lower, width, root, bbox = translation_box(shape, scene.hand, spec)
+        t_levels = spec.coarse_levels + spec.max_refinements + spec.extra_levels
+        rho = float(shape.circumradius())
+        base = spec.rotation_base or 2
+        r_levels = spec.rotation_levels if spec.rotation_levels is not None else (6 if kind == "directions" else 5)
+        self.space = PoseSpace3D(kind, flip, lower, width, root, t_levels, rho, base, r_levels)
+        self.tree = _Tree(self.space.tree_space)
+        upper = lower + width * np.asarray(root)
+        self.box = np.stack([lower, upper])
+        self.rigid, self.soft = scene.hand.rigid_parts(), scene.hand.soft_parts()
+        self.shape = shape
+        self.h0 = float(spec.sample_spacing or np.mean(width))
+        self.skeleton_only = kind == "translations" and shape.skeleton() is not None
+        self.geoms = {}
+        self.geom0 = self.geom(0)
+        self.bbox = np.asarray(self.geom0.bbox_all, np.float64)
         self.src = np.zeros(0, np.int64)
         self.dst = np.zeros(0, np.int64)
         self.cells = 0
         self.sdf = 0
         self.kernel_s = 0.0
-        self.add(np.arange(self.tree.n))
+        self.deadline = math.inf
+        self._mark_distant(np.arange(self.tree.n))
 
-    def add(self, ids: np.ndarray) -> None:
-        """Bounds of new leaves ``ids``: distant ones from their distance to the parts' box alone, the
-        others by the kernel (one call per level); then their face-adjacency edges."""
+    def geom(self, step: int):
+        if step not in self.geoms:
+            h = self.h0 / (1 << step)
+            self.geoms[step] = _cl3.geometry(self.shape, self.rigid, self.soft, h if not self.skeleton_only else
+                                             max(self.h0, self.space.radius), translation_box=self.box)
+        return self.geoms[step]
+
+    def sample_error(self, steps: np.ndarray) -> np.ndarray:
+        return np.array([self.geom(int(s)).sample_error for s in range(int(np.max(steps, initial=0)) + 1)])[steps]
+
+    def _mark_distant(self, ids) -> None:
+        """Cells whose translation box is farther than ρ from the parts' bounding box: certainly free of
+        every part and outside the hand; bounds from that distance alone."""
         t = self.tree
         lo, hi = self.space.translation_box(t.level[ids], t.index[ids])
         gap = np.maximum(np.maximum(self.bbox[0] - hi, lo - self.bbox[1]), 0.0)
-        far = np.sqrt(np.sum(gap ** 2, 1)) - self.space.radius - self.geom.rounding - 1e-9
-        dist = far > 0
-        t.distant[ids] = dist
-        t.bounds[ids[dist]] = np.stack([far[dist], np.full(dist.sum(), np.inf), np.full(dist.sum(), np.inf)] * 2, 1)
-        rest = ids[~dist]
-        t0 = time.perf_counter()
-        lv = t.level[rest].astype(np.int64) @ (np.int64(64) ** np.arange(3))
-        for code in np.unique(lv):
-            sel = rest[lv == code]
-            hw = self.space.half_widths(t.level[sel[:1]])[0]
-            centres = self.space.centres(t.level[sel], t.index[sel])
-            quat = np.broadcast_to(np.asarray(IDENTITY), (len(sel), 4))
-            t.bounds[sel] = _cl3.evaluate(self.geom, centres, quat, cells=(hw, 0.0)).T
-            self.sdf += len(sel) * _cl3.sdf_evaluations_per_config(self.geom)
-        self.cells += len(rest)
-        self.kernel_s += time.perf_counter() - t0
-        t.evaluated[ids] = True
-        s, d = t.neighbours(ids)
-        t.queried[ids] = True
-        keep = t.leaf(self.src) & t.leaf(self.dst)
-        self.src = np.concatenate([self.src[keep], s])
-        self.dst = np.concatenate([self.dst[keep], d])
+        far = np.sqrt(np.sum(gap ** 2, 1)) - self.space.radius - self.geom0.rounding - 1e-9
+        d = far > 0
+        t.distant[ids] = d
+        sel = ids[d]
+        t.bounds[sel] = np.stack([far[d], np.full(d.sum(), np.inf), np.full(d.sum(), np.inf)] * 2, 1)
+        t.evaluated[sel] = True
 
-    def refine(self, ids: np.ndarray, soft: bool, deadline: float) -> bool:
-        """Split cells ``ids`` into octants (translation axes at least half the widest), evaluate the
-        children, and split again those still boundary, ``burst`` passes. False if none could be split."""
+    def evaluate(self, ids: np.ndarray) -> None:
+        """Certified bounds of cells ``ids`` (not distant) at their own sample spacing: one kernel call
+        per spacing step, each cell with its own half-widths and rotation radius."""
+        if not len(ids):
+            return
         t = self.tree
+        t0 = time.perf_counter()
+        steps = t.step[ids]
+        for st in np.unique(steps):
+            sel = ids[steps == st]
+            geom = self.geom(int(st))
+            lv, ix = t.level[sel], t.index[sel]
+            pos, hw = self.space.centres(lv, ix), self.space.half_widths(lv)
+            quat, alpha = self.space.rotation(lv, ix)
+            t.bounds[sel] = _cl3.evaluate(geom, pos, quat, cells=(hw, alpha)).T
+            self.sdf += len(sel) * _cl3.sdf_evaluations_per_config(geom)
+        t.evaluated[ids] = True
+        self.cells += len(ids)
+        self.kernel_s += time.perf_counter() - t0
+
+    def split_choice(self, ids: np.ndarray) -> np.ndarray:
+        """``[N, d + 1]`` booleans: which axes of each cell to split (translation axes, the rotation axes
+        together) and last whether to halve its sample spacing. The terms of its uncertainty are the
+        translation half-diagonal, ``2ρ sin(α/2)`` and the sample error: with rotation cells the
+        largest refinable one alone (a cell gets at most 8 children), for translations only every
+        term at least half the largest; among the translation axes those at least half as wide as
+        the widest."""
+        t, sp = self.tree, self.space
+        lv = t.level[ids].astype(np.int64)
+        hw = sp.half_widths(lv)
+        below = lv[:, :3] < sp.t_max
+        hw_eff = np.where(below, hw, 0.0)
+        trans = np.sqrt(np.sum(hw ** 2, 1))
+        _, alpha = sp.rotation(lv, t.index[ids])
+        rot = 2 * sp.radius * np.sin(0.5 * np.minimum(alpha, math.pi))
+        err = self.sample_error(t.step[ids])
+        capped = (t.step[ids] >= self.spec.spacing_steps) | (err <= 0)
+        can_r = (lv[:, 3] < sp.r_max) if sp.k else np.zeros(len(ids), bool)
+        terms = np.stack([np.where(below.any(1), trans, -np.inf), np.where(can_r, rot, -np.inf),
+                          np.where(capped, -np.inf, err)], 1)
+        top = np.max(terms, 1)
+        if sp.k:                 # one group at a time: at most 8 children, never 2^(3 + k)
+            pick = (np.arange(3)[None] == np.argmax(terms, 1)[:, None]) & np.isfinite(terms) & (top[:, None] > 0)
+        else:
+            pick = (terms >= 0.5 * top[:, None]) & np.isfinite(terms) & (top[:, None] > 0)
+        out = np.zeros((len(ids), 3 + sp.k + 1), bool)
+        out[:, :3] = pick[:, :1] & below & (hw_eff >= 0.5 * np.max(hw_eff, 1, keepdims=True))
+        out[:, 3:3 + sp.k] = pick[:, 1:2]
+        out[:, -1] = pick[:, 2]
+        return out
+
+    def refine(self, ids: np.ndarray, soft: bool) -> bool:
+        """Refine cells ``ids`` along :meth:`split_choice`, evaluate the new cells, and repeat on those
+        still boundary, ``burst`` passes in all. False if none of ``ids`` could be refined."""
+        t = self.tree
+        d = 3 + self.space.k
+        if not len(ids):
+            return False
         for k in range(self.spec.burst):
             if not len(ids):
                 break
-            n = len(ids)
-            choice = self.space.split_choice(t.level[ids], np.zeros(n), np.ones(n, bool))[:, :3]
+            choice = self.split_choice(ids)
             act = choice.any(1)
             if not act.any():
                 return k > 0
             ids, choice = ids[act], choice[act]
-            room = max(self.spec.max_cells - self.cells, 0) >> 3
-            if k > 0 and (room < len(ids) or time.perf_counter() > deadline):
+            room = max(self.spec.max_cells - self.cells, 0) >> d
+            if k > 0 and (room < len(ids) or time.perf_counter() > self.deadline):
                 break
             ids, choice = ids[:max(room, 1)], choice[:max(room, 1)]
-            new = t.split(ids, choice)
-            self.add(new)
-            b = t.bounds[new]
+            finer = choice[:, d]
+            t.step[ids[finer]] += 1
+            splits = choice[:, :d].any(1)
+            # the leaves next to a split cell list their neighbours again (their edges to it go)
+            parents = np.zeros(t.n, bool)
+            parents[ids[splits]] = True
+            t.queried[self.dst[parents[self.src]]] = False
+            t.queried[self.src[parents[self.dst]]] = False
+            new = t.split(ids[splits], choice[splits, :d])
+            redo = ids[finer & ~splits]
+            t.evaluated[redo] = False
+            self._mark_distant(new)
+            touched = np.concatenate([new[~t.distant[new]], redo])
+            self.evaluate(touched)
+            b = t.bounds[touched]
             open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
             if soft:
                 open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
-            ids = new[open_ & ~t.distant[new]]
+            ids = touched[open_]
         return True
+
+    def add_edges(self, ids: np.ndarray) -> None:
+        ids = ids[~self.tree.queried[ids]]
+        if not len(ids):
+            return
+        s, d = self.space.neighbours(self.tree, ids)
+        self.tree.queried[ids] = True
+        self.src = np.concatenate([self.src, s])
+        self.dst = np.concatenate([self.dst, d])
+
+    def prune_edges(self) -> None:
+        t = self.tree
+        keep = t.leaf(self.src) & t.leaf(self.dst)
+        self.src, self.dst = self.src[keep], self.dst[keep]
+
+    def flood(self, seeds: np.ndarray, deadline: float):
+        """Lazy flood of ``K⁺`` from ``seeds``: ``(k_over, reached, complete)`` masks over cell ids —
+        ``reached`` = ``K⁺`` and the leaves next to it — and whether it ran to its end (a cap stopped
+        it otherwise: then ``K⁺`` is incomplete and proves nothing)."""
+        t = self.tree
+        self.evaluate(seeds[~t.evaluated[seeds]])
+        while True:
+            n = t.n
+            leaf = t.child[:n] < 0
+            passable = leaf & t.evaluated[:n] & (t.bounds[:n, UPPER_R] >= 0)
+            self.add_edges(np.flatnonzero(passable & ~t.distant[:n]))
+            self.prune_edges()
+            inner = passable & ~t.distant[:n]
+            k_inner = _reached(n, self.src, self.dst, inner, seeds)
+            mark = np.zeros(n, bool)
+            mark[self.dst[k_inner[self.src]]] = True
+            nb = np.flatnonzero(mark)
+            fresh = nb[~t.evaluated[nb]]
+            if not len(fresh):
+                complete = True
+                break
+            if time.perf_counter() > deadline or self.cells > self.spec.max_cells:
+                complete = False
+                break
+            self.evaluate(fresh)
+        reached = k_inner.copy()
+        reached[nb] = True
+        reached[seeds] = True
+        k_over = k_inner | (reached & passable)
+        return k_over, reached, complete
+
+
+def _focus(g: _Graph, kov, b, seeds, far) -> list:
+    """Where refining helps first while ``K⁺`` leaks out, likelier first (local masks): the cells of
+    the best candidate escape (a fewest-hop path through the cells whose nominal clearance is at
+    least the nominal bottleneck), then that path with its neighbours, and the *near* cells (those of
+    ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell: the cage and its mouths).
+    The path comes first when the nominal bottleneck is positive (the nominal field says the object
+    escapes), the near cells otherwise. (The 2D engine's focus with the bare path added first: in
+    6D a coarse path cell can have thousands of finer neighbours.)"""
+    hops = g.hops(kov, seeds)
+    near = hops <= np.min(hops[far & kov], initial=np.inf)
+    tau = g.bottleneck(kov, b[:, NOMINAL_R], seeds, far)
+    path = g.path(kov & (b[:, NOMINAL_R] >= tau), seeds, far) if math.isfinite(tau) else None
+    bare = np.zeros(g.m, bool)
+    if path is not None:
+        bare[path] = True
+    tube = bare.copy()
+    tube[g.b[bare[g.a]]] = True
+    tube[g.a[bare[g.b]]] = True
+    return [bare, tube, near | tube] if tau > 0 else [near, near | bare, near | tube]
 
 
 def check3d(scene: Scene3D) -> CageResult3D:
-    """Certified caging-based-grasp check of a 3D scene whose object is a sphere (module docstring).
-    Raises :class:`UnsupportedShape` for any other 3D shape."""
+    """Certified caging-based-grasp check of a 3D scene (module docstring). Raises
+    :class:`UnsupportedShape` for a shape whose symmetry the engine does not know."""
     from .caging import _and3, verdict_of
-    if scene.shape.name not in SUPPORTED_SHAPES or scene.shape.symmetry() != "all":
-        raise UnsupportedShape(f"certified 3D checks currently support the sphere only (its C-space is pure "
-                               f"translation), not {scene.shape.name!r}")
     t_start = time.perf_counter()
     spec = scene.grid
     deadline = t_start + spec.max_seconds
     tol = spec.tolerance
-    q = np.asarray(scene.pose[:3], np.float64)
-    eng = _Cells(scene)
+    eng = _Engine(scene)
+    eng.deadline = deadline
+    sp = eng.space
+    q_pos = np.asarray(scene.pose[:3], np.float64)
+    q_rot = np.asarray(scene.pose[3:7], np.float64)
+    q_rot = q_rot / np.linalg.norm(q_rot)
     timings = {"setup_s": time.perf_counter() - t_start}
-
-    # 1. interference at q_obj: the zero-size cell (the sphere's skeleton is exact: one pass)
-    b = _cl3.evaluate(eng.geom, q[None], np.asarray(IDENTITY)[None], cells=(np.zeros(3), 0.0))
-    eng.cells += 1
-    eng.sdf += _cl3.sdf_evaluations_per_config(eng.geom)
-    lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
-    lo_soft_q = float(b[LOWER_S, 0])         # c'(q_obj) >= this: q_obj's own lower bound on max c'
-    interference = True if hi_q < 0 else (False if lo_q > 0 else None)
-    interference_bounds = [lo_q, hi_q]
     stopped = None
+
+    # 1. interference at q_obj: the zero-size cell, finer samples while open
+    step = 0
+    while True:
+        geom = eng.geom(step)
+        b = _cl3.evaluate(geom, q_pos[None], q_rot[None], cells=(np.zeros(3), 0.0))
+        eng.cells += 1
+        eng.sdf += _cl3.sdf_evaluations_per_config(geom)
+        lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
+        interference = True if hi_q < 0 else (False if lo_q > 0 else None)
+        if interference is not None or hi_q - lo_q < tol or geom.sample_error <= 0 \
+                or step + 2 > spec.spacing_steps + 2:
+            break
+        step += 2
+    lo_soft_q = float(b[LOWER_S, 0])         # c'(q_obj) >= this: q_obj's own lower bound on max c'
+    interference_bounds = [lo_q, hi_q]
+    timings["interference_s"] = time.perf_counter() - t_start
     rounds = 0
 
     def result(verdict, caged, soft, esc, cap, depth, esc_b, depth_b, undecided, witness=None):
-        # a measure read off cell centres is reported within its certified interval
         esc, depth = _within(esc, esc_b), _within(depth, depth_b)
         timings["total_s"] = time.perf_counter() - t_start
         timings["clearance_s"] = eng.kernel_s
         t = eng.tree
-        lv = t.level[:t.n][t.child[:t.n] < 0]
+        leaves = np.flatnonzero(t.child[:t.n] < 0)
+        lv = t.level[leaves]
         stats = {"cells_evaluated": int(eng.cells), "sdf_evaluations": int(eng.sdf), "rounds": rounds,
-                 "leaves": int(len(lv)), "max_level": [int(v) for v in lv.max(0)],
-                 "level_cap": list(eng.space.max_level), "root_shape": list(eng.space.root_shape),
-                 "finest_cell": [float(w) for w in eng.space.half_widths(lv.max(0)) * 2],
-                 "tolerance": tol, "pose_space": "R3 (translations; the sphere's rotations leave it unchanged)"}
+                 "leaves": int(len(leaves)), "max_level": [int(v) for v in lv.max(0)],
+                 "level_cap": [sp.t_max] * 3 + ([sp.r_max] if sp.k else []),
+                 "root_shape": list(sp.t_root), "finest_cell": [float(w) for w in sp.half_widths(lv.max(0)) * 2],
+                 "tolerance": tol, "pose_space": sp.describe(), "capture_measure_unit": CAPTURE_UNITS[sp.kind],
+                 "sample_spacing_finest": float(eng.geom(int(t.step[:t.n].max())).sample_error * 2)}
+        if sp.k:
+            fine = leaves[lv[:, 3] == lv[:, 3].max()][:1]
+            _, a = sp.rotation(t.level[fine], t.index[fine])
+            stats.update(rotation_cells=f"{sp.rot.faces} cube faces, base {sp.base}, up to {sp.r_max} levels",
+                         rotation_roots=int(sp.rot.count(0)), finest_rotation_radius_deg=float(np.degrees(a[0])))
         if stopped:
             stats["stopped"] = stopped
         return CageResult3D(verdict, _and3(caged, soft), caged, soft, interference, esc, cap, depth,
                             interference_bounds, esc_b, depth_b, undecided, stats, dict(timings), witness,
-                            resolution=list(spec.resolution))
+                            resolution=list(spec.resolution), capture_measure_unit=CAPTURE_UNITS[sp.kind])
 
     if interference is True:
         return result("interference", False, None, None, None, None, None, None, [])
@@ -268,29 +765,28 @@ def check3d(scene: Scene3D) -> CageResult3D:
     t = eng.tree
     while True:
         rounds += 1
-        n = t.n
-        leaf = t.child[:n] < 0
-        g = _Graph(n, eng.src, eng.dst, leaf)
+        seeds_all = sp.containing(t, q_pos, q_rot)
+        k_over, reached, complete = eng.flood(seeds_all, deadline)
+        g = _Graph(t.n, eng.src, eng.dst, reached)
         b = t.bounds[g.ids].astype(np.float64)
         far = t.distant[g.ids]
-        sd = g.local[t.containing(q)]
+        kov = k_over[g.ids]
+        sd = g.local[seeds_all]
         sd = sd[sd >= 0]
-        kov = g.reached(b[:, UPPER_R] >= 0, sd)
-        reach_over = bool((kov & far).any())
+        reach_over = bool((kov & far).any()) or not complete
         k_under = g.reached(kov & (b[:, LOWER_R] > 0), sd)
         escapes = bool((k_under & far).any())
         if escapes:
             caged, soft = False, False       # distant cells are certainly free of every part
         elif not reach_over and interference is False:
             caged = True
-        lo_esc = g.bottleneck(kov, b[:, LOWER_R], sd, far)
-        if reach_over:
+        if not complete:
+            hi_esc = math.inf
+        elif reach_over:
             hi_esc = g.bottleneck(kov, b[:, UPPER_R], sd, far)
-        else:                                 # a closed K⁺ is left only through a cell next to it
-            nxt = np.zeros(g.m, bool)
-            nxt[g.b[kov[g.a]]] = True
-            nxt[g.a[kov[g.b]]] = True
-            hi_esc = float(np.max(b[nxt & ~kov, UPPER_R], initial=-np.inf))
+        else:                                # a closed K⁺ is left only through a leaf next to it
+            hi_esc = float(np.max(b[~kov, UPPER_R], initial=-np.inf))
+        lo_esc = g.bottleneck(kov, b[:, LOWER_R], sd, far)
         esc_bounds = [lo_esc, hi_esc]
         inner = kov & ~far
         hi_m = float(np.max(b[inner, UPPER_S], initial=-np.inf)) if not reach_over else math.inf
@@ -317,16 +813,15 @@ def check3d(scene: Scene3D) -> CageResult3D:
         rigid_boundary = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
         soft_boundary = (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
         cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
-        if reach_over:
-            first, second = _local_focus(g, kov, b, sd, far)
-            choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]
+        if reach_over and complete:
+            choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far)] + [g.ids[cand]]
         else:
             choice_ids = [g.ids[cand]]
         for ids in choice_ids:
-            if eng.refine(ids, open_soft, deadline):
+            if eng.refine(ids, open_soft):
                 break
         else:
-            stopped = "finest level reached"
+            stopped = "finest level and sample spacing reached"
             break
 
     esc = g.bottleneck(np.ones(g.m, bool), b[:, NOMINAL_R], sd, far)
@@ -336,13 +831,18 @@ def check3d(scene: Scene3D) -> CageResult3D:
     k_nom = g.reached(kov & (b[:, NOMINAL_R] >= 0), sd)
     if k_nom.any() and not (k_nom & far).any():
         cells = g.ids[k_nom]
-        cap = float(np.sum(eng.space.volume(t.level[cells])))
+        lv, ix = t.level[cells], t.index[cells]
+        vol = np.prod(2 * sp.half_widths(lv), 1) * sp.rotation_measure(lv, ix)
+        cap = float(np.sum(vol))
         depth = float(-np.max(b[k_nom, NOMINAL_S]))
     witness = None
     if escapes:
         path = g.path(k_under, sd, far)
         cells = g.ids[path]
-        witness = eng.space.centres(t.level[cells], t.index[cells])
+        lv, ix = t.level[cells], t.index[cells]
+        witness = sp.centres(lv, ix)
+        if sp.k:
+            witness = np.concatenate([witness, sp.rotation(lv, ix)[0]], 1)
     verdict = verdict_of(interference, caged, soft)
     undecided = []
     if verdict == "unknown":

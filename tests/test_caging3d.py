@@ -1,4 +1,5 @@
-"""Certified 3D checks of a sphere (C-space = translations) through the user path: closed forms of
+"""Certified 3D checks of a sphere (C-space = translations) through the user path (the other shapes,
+with rotation cells: tests/test_caging3d_rotations.py): closed forms of
 docs/oracles.md (the sphere in a shell with a hole; the birdcage, whose answer is the disc-robot closed
 form), invariances, the CLI's JSON and the one-line errors of bad 3D input."""
 
@@ -195,14 +196,19 @@ def test_pose_outside_the_box_and_bad_grid():
     assert _error(cfg).key == "grid.sample_spacing"
 
 
-def test_api_refuses_other_3d_shapes():
+def test_api_refuses_a_shape_of_unknown_symmetry():
     from cagejax.caging3d import Scene3D, UnsupportedShape
     from cagejax.shapes3d import SHAPES_3D
     scene = scene_from_dict(shell_config(0.022))
     cube = scene.replace(shape=SHAPES_3D["cuboid"].from_params({"size": [0.02, 0.02, 0.02]}))
     assert isinstance(cube, Scene3D)
-    with pytest.raises(UnsupportedShape, match="sphere only"):
-        cagejax.check(cube)
+
+    class Odd(type(cube.shape)):
+        def symmetry(self):
+            return "some"
+    odd = cube.replace(shape=Odd(cube.shape.half_size))
+    with pytest.raises(UnsupportedShape, match="symmetry"):
+        cagejax.check(odd)
 
 
 def test_unit_within_tolerance_is_normalised():
@@ -221,17 +227,19 @@ def test_hand_and_object_dimensions_must_agree():
     assert err.key == "hand.type" and "3D hand" in str(err)
 
 
-@pytest.mark.parametrize("shape, params", [("cuboid", {"size": [0.02, 0.02, 0.02]}), ("torus", {})])
-def test_non_sphere_3d_object_refused(shape, params):
+@pytest.mark.parametrize("shape, params", [("cuboid", {"size": [0.02, 0.02, 0.02]}),
+                                           ("torus", {"major_radius": 0.012, "minor_radius": 0.004})])
+def test_every_3d_shape_is_accepted(shape, params):
     cfg = shell_config(0.022)
     cfg["object"].update(shape=shape, params=params)
-    err = _error(cfg)
-    assert err.key == "object.shape" and "sphere only" in str(err) and "\n" not in str(err)
+    assert scene_from_dict(cfg).shape.name == shape
+    cfg["object"].update(shape="pyramid")
+    assert _error(cfg).key == "object.shape"
 
 
 def test_cli_errors_exit_2(tmp_path, capsys):
     for name, mutate in (("zero_quat", lambda c: c["object"]["pose"].update(quat=[0, 0, 0, 0])),
-                         ("cuboid", lambda c: c["object"].update(shape="cuboid", params={"size": [0.02] * 3}))):
+                         ("pyramid", lambda c: c["object"].update(shape="pyramid", params={}))):
         cfg = shell_config(0.022)
         mutate(cfg)
         path = tmp_path / f"{name}.yaml"

@@ -272,7 +272,8 @@ def sdf_evaluations_per_config(geom: Geometry3D) -> int:
 @jax.jit
 def _bounds(raw, pos, hw, delta, e, radius, bbox_rigid, bbox_all, in_cap, eps):
     """``[6, C]`` lower, nominal, upper (rigid, then rigid ∪ soft) from the raw terms at cell centres
-    ``pos[C, 3]`` (module docstring; float32, ``eps`` covers the rounding)."""
+    ``pos[C, 3]`` with per-cell half-widths ``hw[C, 3]`` and motion bounds ``delta[C]`` (module
+    docstring; float32, ``eps`` covers the rounding)."""
     res = []
     for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid), (raw[3], raw[4], raw[5], bbox_all)):
         lower = jnp.minimum(obj - e, out) - delta - eps
@@ -285,13 +286,21 @@ def _bounds(raw, pos, hw, delta, e, radius, bbox_rigid, bbox_all, in_cap, eps):
     return jnp.stack(res)
 
 
-def _bound_args(geom: Geometry3D, half_widths, alpha):
+def _bound_args(geom: Geometry3D, half_widths, alpha, n: int | None = None):
+    """Per-configuration arguments of :func:`_bounds`: translation half-widths ``[n, 3]`` and motion
+    bounds ``δ[n]`` (m, float64 on the host, then float32), from ``half_widths`` (``[3]`` or ``[n, 3]``)
+    and rotation radii ``alpha`` (rad, a scalar or ``[n]``); ``n`` = 1 when not given."""
     f32 = np.float32
-    hw = np.broadcast_to(np.asarray(half_widths, np.float64), (3,))
-    delta = float(motion_bound(hw, float(alpha), geom.radius))
+    hw = np.asarray(half_widths, np.float64)
+    a = np.asarray(alpha, np.float64)
+    if n is None:
+        n = max(1, len(hw) if hw.ndim == 2 else 1, a.size if a.ndim else 1)
+    hw = np.broadcast_to(hw, (n, 3))
+    a = np.broadcast_to(a, (n,))
+    delta = np.asarray(motion_bound(hw, a, geom.radius), np.float64)
     # float32 rounding of δ, e and ρ is covered by the allowance's final subtractions
-    return (hw.astype(f32), f32(delta), f32(geom.sample_error), f32(geom.radius), geom.bbox_rigid.astype(f32),
-            geom.bbox_all.astype(f32), f32(geom.in_cap), f32(geom.rounding))
+    return (hw.astype(f32), delta.astype(f32), f32(geom.sample_error), f32(geom.radius),
+            geom.bbox_rigid.astype(f32), geom.bbox_all.astype(f32), f32(geom.in_cap), f32(geom.rounding))
 
 
 def _check_limit(geom: Geometry3D, pos: np.ndarray, half_widths=0.0) -> None:
@@ -303,37 +312,44 @@ def _check_limit(geom: Geometry3D, pos: np.ndarray, half_widths=0.0) -> None:
 
 def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at object poses ``pos[N, 3]``, ``quat[N, 4]`` (hand frame), in
-    fixed chunks (``CHUNKS``; the last one padded by repeating a pose). With ``cells = (half_widths[3],
-    α)`` the poses are cell centres of translation half-widths ``half_widths`` (m) and rotation radius
-    ``α`` (rad, geodesic) and the result is their certified :func:`bounds` instead, computed on the
-    device in the same pass."""
+    fixed chunks (``CHUNKS``; the last one padded by repeating a pose). With ``cells = (half_widths,
+    α)`` the poses are cell centres of translation half-widths ``half_widths`` (m; ``[3]`` for all the
+    cells or ``[N, 3]`` one row per cell) and rotation radius ``α`` (rad, geodesic; a scalar or
+    ``[N]``) and the result is their certified :func:`bounds` instead, computed on the device in the
+    same pass."""
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     quat = np.asarray(quat, np.float64).reshape(-1, 4)
     n = len(pos)
     _check_limit(geom, pos, 0.0 if cells is None else cells[0])
     chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
-    extra = _bound_args(geom, *cells) if cells is not None else None
+    extra = _bound_args(geom, *cells, n=n) if cells is not None and n else None
     samples = jnp.asarray(geom.samples)
     pending = []
     for s in range(0, n, chunk):
         p, q = pos[s:s + chunk], quat[s:s + chunk]
+        ex = None if extra is None else [extra[0][s:s + chunk], extra[1][s:s + chunk]]
         if len(p) < chunk:
-            p = np.concatenate([p, np.repeat(p[-1:], chunk - len(p), 0)], 0)
-            q = np.concatenate([q, np.repeat(q[-1:], chunk - len(q), 0)], 0)
+            fill = chunk - len(p)
+            p = np.concatenate([p, np.repeat(p[-1:], fill, 0)], 0)
+            q = np.concatenate([q, np.repeat(q[-1:], fill, 0)], 0)
+            if ex is not None:
+                ex = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in ex]
         p, q = jnp.asarray(p.astype(np.float32)), jnp.asarray(q.astype(np.float32))
         raw = raw_clearance(geom.shape, geom.rigid, geom.soft, samples, p, q)
-        pending.append(raw if extra is None else _bounds(raw, p, *extra))
+        pending.append(raw if extra is None else _bounds(raw, p, jnp.asarray(ex[0]), jnp.asarray(ex[1]),
+                                                         *extra[2:]))
     if not pending:
         return np.empty((N_RAW, 0), np.float32)
     return np.concatenate([np.asarray(r) for r in pending], 1)[:, :n]
 
 
-def bounds(geom: Geometry3D, raw, pos, half_widths, alpha: float) -> np.ndarray:
+def bounds(geom: Geometry3D, raw, pos, half_widths, alpha) -> np.ndarray:
     """``[6, N]``: lower, nominal, upper clearance for the rigid parts, then for rigid ∪ soft, of the
     cells centred at ``pos[N, 3]`` with raw terms ``raw[6, N]`` (:func:`evaluate` at the centres),
-    translation half-widths ``half_widths[3]`` (m) and rotation radius ``α`` (rad; 0 and zero widths:
-    a single pose). Certified as in the module docstring, the far-cell rule included."""
+    translation half-widths ``half_widths`` (m; ``[3]`` or ``[N, 3]``) and rotation radius ``α`` (rad; a
+    scalar or ``[N]``; 0 and zero widths: a single pose). Certified as in the module docstring, the
+    far-cell rule included."""
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     _check_limit(geom, pos, half_widths)
     return np.asarray(_bounds(jnp.asarray(raw, jnp.float32), jnp.asarray(pos, jnp.float32),
-                              *_bound_args(geom, half_widths, alpha)))
+                              *_bound_args(geom, half_widths, alpha, n=len(pos))))
