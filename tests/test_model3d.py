@@ -337,3 +337,60 @@ def test_the_mocap_base_carries_the_whole_hand():
         np.testing.assert_allclose(d.xpos[b], rot.reshape(3, 3) @ before[b] + shift, atol=1e-12)
     obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
     np.testing.assert_allclose(d.xpos[obj], before[obj], atol=1e-12)
+
+
+def _model_object_pieces(m, d, pos, rot):
+    """The compiled model's object geoms (MuJoCo's own sizes, positions and convex-hull vertices) as
+    reference pieces in the object frame (``pos`` / ``rot``: the object body's pose)."""
+    import surface3d as ref
+
+    from test_shapes3d import _hull_piece
+    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
+    pieces = []
+    for gid in np.nonzero(m.geom_bodyid == obj)[0]:
+        c = (d.geom_xpos[gid] - pos) @ rot
+        frame = rot.T @ d.geom_xmat[gid].reshape(3, 3)
+        size, t = m.geom_size[gid], m.geom_type[gid]
+        if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+            pieces.append(ref.sphere(c, size[0]))
+        elif t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            half = frame[:, 2] * size[1]
+            pieces += ref.capsule(c - half, c + half, size[0])
+        elif t == mujoco.mjtGeom.mjGEOM_BOX:
+            pieces.append(ref.box(c, size, frame))
+        else:
+            assert t == mujoco.mjtGeom.mjGEOM_MESH, t
+            pieces.append(_hull_piece((_mesh_world_vertices(m, d, gid) - pos) @ rot))
+    # MuJoCo stores mesh vertices in float32 (nm off): two sector prisms' shared face would count as
+    # boundary, so membership is taken 10 nm generously (a piece's pieces keep one test)
+    fat = {}
+    for q in pieces:
+        if id(q.inside) not in fat:
+            f = q.inside
+            moves = np.concatenate([np.zeros((1, 3)), np.eye(3), -np.eye(3)]) * 1e-8
+            fat[id(q.inside)] = lambda x, f=f, moves=moves: np.any([f(x + v) for v in moves], axis=0)
+    return [ref.Piece(q.sample, fat[id(q.inside)], q.area) for q in pieces]
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_model_surface_within_the_stated_deviation_of_the_sdf(name):
+    """Each shape's model (the MJCF as MuJoCo compiles it, at a turned pose): points sampled on the
+    boundary of its geoms' union, taken back to the object frame, are within the stated deviation
+    ``info["deviation"]`` of the shape's surface (|SDF| of the shape, float32 allowance 2 µm); the
+    bound is not vacuous (polygons attain most of it). docs/physics.md lists the values."""
+    import surface3d as ref
+    shape = SHAPES_3D[name].from_params(SHAPES[name])
+    quat = np.array([0.8, -0.2, 0.5, 0.25]) / np.linalg.norm([0.8, -0.2, 0.5, 0.25])
+    pos = np.array([0.01, 0.02, -0.03])
+    xml, info = build_model_3d(shape, _shell(0.2, 0.01, 0.05), pos, quat)
+    assert info["deviation"] <= DEFAULT_DEVIATION
+    m, d = _load(xml)
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, quat)
+    pieces = _model_object_pieces(m, d, pos, rot.reshape(3, 3))
+    surf = ref.union_surface(pieces, 30_000, np.random.default_rng(3), tol=1e-7)
+    err = np.abs(np.asarray(shape.sdf(jnp.asarray(surf, jnp.float32)), np.float64))
+    assert err.max() <= info["deviation"] + 2e-6, f"{name}: model surface {err.max():.2e} m off, " \
+                                                  f"stated {info['deviation']:.2e}"
+    if info["deviation"] > 0:
+        assert err.max() >= (0.05 if name == "ellipsoid" else 0.5) * info["deviation"], (name, err.max())
