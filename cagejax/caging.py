@@ -1,28 +1,31 @@
 """The caging-based-grasp check (docs/conditions.md, paper eqs. 4–10) with certified three-valued verdicts.
 
-Pipeline of :func:`check`:
+Pipeline of :func:`check` (the engine itself is :mod:`cagejax.cspace.sparse`; its docstring has the
+details and docs/conditions.md the certificate):
 
 1. Work in the hand frame (the object pose is given there; ``hand_pose`` only places the result in
-   the world, see *Frames* below); build the C-space grid:
-   translations over the parts' bounding box grown by the object's circumradius ρ plus a margin, and
-   the rotation axis over one period of the object's rotational symmetry (dropped altogether for a
-   shape with continuous symmetry, such as a disc).
+   the world, see *Frames* below). The target grid: translations over the parts' bounding box grown
+   by the object's circumradius ρ plus a margin, and the rotation axis over one period of the
+   object's rotational symmetry (dropped altogether for a shape with continuous symmetry, such as a
+   disc). Its cells coarsened ``coarse_levels`` times are the root cells.
 2. Decide ``q_obj ∈ Cfree`` by a point certificate (refining the boundary sampling if needed).
-3. Evaluate the certified clearance bounds on a coarse grid, then refine only the cells that are
-   *boundary* (neither certainly free nor certainly blocked, for the rigid or the rigid+soft parts)
-   and that lie in the over-approximated component of ``q_obj``; repeat down to the requested
-   resolution, and further (up to ``max_refinements`` levels) while the answer is unknown.
-4. At each level, flood fills (boolean, to convergence) from the cells containing ``q_obj`` give the
-   over-approximated component ``K⁺`` (boundary counted free) and the under-approximated one ``K⁻``
-   (boundary counted blocked). Caged is certain if ``K⁺`` misses ``Qdist``; escape is certain if ``K⁻`` reaches it.
-   The soft condition ``C'free ∩ ICS(q_obj) = ∅`` is certain if every cell of ``K⁺`` is certainly
-   blocked by rigid ∪ soft parts, certainly false if a cell of ``K⁻`` is certainly free of them.
-5. Measures from the nominal clearance at the finest level: escape clearance (max-min bottleneck
-   fill to ``Qdist``; negative = penetration needed to escape), capture measure (volume of the
-   nominal ``ICS(q_obj)`` in m²·rad, counted over a full turn of θ), deformation depth (``-max c'``
-   over it: how far the soft parts are squeezed at the best pose).
+3. Flood lazily from the cells containing ``q_obj``: only the cells the flood reaches are evaluated
+   (certified clearance bounds for the rigid and the rigid+soft parts, batched in the jitted
+   kernel). ``K⁺`` (cells not certainly blocked) reaching no distant cell ⇒ certainly caged; ``K⁻``
+   (certainly free cells) reaching one ⇒ certainly escapes. The soft condition
+   ``C'free ∩ ICS(q_obj) = ∅`` is certain if every cell of ``K⁺`` is certainly blocked by rigid ∪
+   soft parts, certainly false if a cell of ``K⁻`` is certainly free of them.
+4. While a condition is open, split the boundary cells it depends on, each only along the axes
+   (or the sample spacing) whose term dominates its uncertainty, down to ``max_refinements``
+   halvings beyond ``resolution``; stop when each condition is certain or its certified interval is
+   narrower than ``grid.tolerance`` (or a cap is hit: ``unknown``, naming the open condition).
+5. Measures from the nominal clearance of the final cells: escape clearance (bottleneck to the
+   distant cells; negative = penetration needed to escape), capture measure (volume of the nominal
+   ``ICS(q_obj)`` in m²·rad, counted over a full turn of θ), deformation depth (``-max c'`` over
+   it), their certified intervals, and for a grasp the certified pose tolerances
+   (:func:`pose_tolerance`).
 
-**Frames.** Every certificate is computed in the hand frame: the grid, ``q_obj``, the hand parts and
+**Frames.** Every certificate is computed in the hand frame: the cells, ``q_obj``, the hand parts and
 the kernels' float32 arithmetic see only hand-frame coordinates, whose magnitudes are those of the
 hand and the object (centimetres to a metre), never those of the hand's placement. The rounding
 allowance added to every bound follows from those magnitudes
@@ -46,7 +49,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .cspace import clearance as _cl
-from .cspace.grid import Grid, children, upsample
+from .cspace import sparse as _sparse
+from .cspace.grid import Grid
 from .cspace.topology import bottleneck_fill, widest_path
 from .geometry import Parts, sampling
 from .hands.base import Hand
@@ -57,17 +61,24 @@ VERDICTS = ("grasp", "cage_only", "not_caged", "interference", "unknown")
 
 @dataclasses.dataclass(frozen=True)
 class GridSpec:
-    """How finely to look. ``resolution``: cells along x, y and θ (θ counted over a full turn; the
-    engine uses ``resolution[2] / k`` cells over the period ``2π/k`` of a ``k``-fold symmetric shape).
-    ``coarse_levels``: halvings below ``resolution`` where the adaptive evaluation starts.
-    ``max_refinements``: extra halvings allowed while the verdict is unknown. ``sample_spacing``: object
-    boundary sample spacing ``h`` in metres (None: half the motion bound δ of a target cell).
-    ``max_cells``: cap on the cells of the finest dense grid (memory)."""
+    """How finely to look. ``resolution``: cells along x, y and θ of the *target* grid (θ counted over
+    a full turn; the engine uses ``resolution[2] / k`` cells over the period ``2π/k`` of a ``k``-fold
+    symmetric shape); the plots' C-space fields are on it. ``coarse_levels``: halvings below
+    ``resolution`` of the root cells, where the sparse evaluation starts. ``max_refinements``: halvings
+    per axis allowed beyond ``resolution`` where a condition is still open (the finest level).
+    ``sample_spacing``: object boundary sample spacing ``h`` in metres (None: half the motion bound δ
+    of a target cell; halved further as cells get finer). ``tolerance`` (m): a condition whose
+    certified interval around its threshold is narrower than this is not refined further (it stays
+    ``unknown``, saying so). ``max_cells``: cap on the cells one check evaluates (memory, about
+    :data:`BYTES_PER_CELL` each); ``max_seconds``: cap on one check's wall time. A cap hit leaves the
+    open conditions ``unknown`` with the reason in ``stats['stopped']``."""
     resolution: tuple[int, int, int] = (128, 128, 64)
     coarse_levels: int = 2
-    max_refinements: int = 2
+    max_refinements: int = 6
     sample_spacing: float | None = None
-    max_cells: int = 1 << 24
+    max_cells: int = 1 << 21
+    tolerance: float = 1e-4
+    max_seconds: float = 60.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,31 +151,24 @@ def to_world(hand_pose, configs: np.ndarray) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
-class CageResult:
-    verdict: str
-    grasp: bool | None
-    caged: bool | None
-    soft_deformation: bool | None
-    interference: bool | None
-    escape_clearance: float | None
-    capture_measure: float | None
-    deformation_depth: float | None
-    resolution: list[int]
-    timings: dict
-    stats: dict
+class CageResult(_sparse.SparseResult):
+    """The certified answer of :func:`check` (the fields of
+    :class:`cagejax.cspace.sparse.SparseResult`: verdict, conditions, measures, their certified
+    intervals, the open conditions, the escape witness), and: ``resolution`` — the target grid
+    (cells per axis, θ over the symmetry period); ``cspace`` — the final cells painted onto that
+    grid (with ``keep_fields``); for a grasp, certified pose-error tolerances of ``q_obj``."""
+    resolution: list[int] = dataclasses.field(default_factory=list)
     cspace: CSpace | None = dataclasses.field(default=None, repr=False, compare=False)
     pose_tolerance_translation: float | None = None   # m
     pose_tolerance_rotation: float | None = None      # rad
     pose_tolerance_ball: float | None = None          # m, in the (x, y, ρ·θ) metric
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON object of ``cagejax check --json`` (docs/contracts.md). Lengths in m, capture in m²·rad,
-        the rotation tolerance in rad."""
-        d = {k: getattr(self, k) for k in ("verdict", "grasp", "caged", "soft_deformation", "interference",
-                                           "escape_clearance", "capture_measure", "deformation_depth",
-                                           "pose_tolerance_translation", "pose_tolerance_rotation",
-                                           "pose_tolerance_ball", "resolution", "timings")}
-        d.update(self.stats)
+        """The JSON object of ``cagejax check --json`` (docs/contracts.md). Lengths in m, capture in
+        m²·rad, the rotation tolerance in rad, unbounded interval ends null."""
+        d = super().to_json()
+        d.update({k: getattr(self, k) for k in ("pose_tolerance_translation", "pose_tolerance_rotation",
+                                                "pose_tolerance_ball", "resolution")})
         return d
 
 
@@ -179,7 +183,7 @@ def _each(fn, items) -> list:
     The results do not depend on the order: each call touches only its own scene's arrays."""
     global _POOL
     items = list(items)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    cores = workers()
     if min(len(items), cores) < 2:
         return [fn(x) for x in items]
     with _POOL_LOCK:                    # a sweep calls this from two chunk threads at once
@@ -317,30 +321,31 @@ def _present(parts: tuple[Parts, ...]) -> tuple[Parts, ...]:
     return tuple(Parts(p.boxes[kb], p.box_active[kb], p.discs[kd], p.disc_active[kd]) for p in parts)
 
 
-BYTES_PER_CELL = 160   # host memory the engine holds per dense cell of its finest grid, per scene (see below)
+BYTES_PER_CELL = 400   # host memory a check holds per cell of its tree (see memory_estimate)
 
 
 def finest_cells(spec: GridSpec, target: Grid) -> int:
-    """Cells of the finest dense grid a check of ``target`` can build: the target level, refined
-    (8× per level in (x, y, θ), 4× in (x, y)) while ``spec.max_refinements`` allows and the next level
-    stays within ``spec.max_cells``."""
-    cells, step = target.size, 2 ** target.ndim
-    for _ in range(spec.max_refinements):
-        if cells * step > spec.max_cells:
-            break
-        cells *= step
-    return cells
+    """The most cells one check can hold: its root cells plus ``spec.max_cells`` evaluated ones, and
+    never more than the uniform grid of the finest level (``target`` refined ``max_refinements``
+    times along every axis)."""
+    uniform = target.size * 2 ** (target.ndim * max(spec.max_refinements, 0))
+    roots = target.size // 2 ** (target.ndim * spec.coarse_levels)
+    return int(min(uniform, roots + spec.max_cells))
+
+
+def workers() -> int:
+    """Threads that check scenes at once (:func:`_each`): the host's cores."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def memory_estimate(spec: GridSpec, target: Grid, scenes: int = 1) -> int:
-    """Bytes of host memory a check of ``scenes`` scenes on ``target`` holds at its finest level:
-    ``finest_cells × BYTES_PER_CELL × scenes``. Per dense cell: the six float32 fields (24 B) and
-    their upsampled copy while a level is refined (24 B); where every cell is refined, the children's
-    float64 centres (24 B), their int64 flat indices, hand and row numbers (24 B) and the kernel's
-    float32 output (24 B); the nominal fill and its working arrays (float32, 16 B); the masks
-    ``K⁺``, ``K⁻``, their upsampled copies, the seed, region and outer ring (bool, ~8 B): 144 B,
-    rounded up to 160 for the smaller arrays (the coarser levels hold 1/8 as much each)."""
-    return finest_cells(spec, target) * BYTES_PER_CELL * scenes
+    """Bytes of host memory a check of ``scenes`` scenes may hold at once (a worst case: every scene
+    checked at the same time — at most :func:`workers` — reaching its cap): ``finest_cells ×
+    BYTES_PER_CELL`` each. Per cell of the tree: its levels, indices and integer box (~70 B), the six
+    float32 bounds (24 B), links and flags (~20 B), about six face-adjacency edges (~100 B with their
+    copies while the graph is rebuilt) and the float64 copies of the bounds the flood reads (~50 B),
+    rounded up for the transient arrays of a kernel batch."""
+    return finest_cells(spec, target) * BYTES_PER_CELL * min(scenes, workers())
 
 
 def available_memory() -> int | None:
@@ -367,23 +372,6 @@ def prepare(scene: Scene) -> _Prepared:
 
 def _samples(shape: Shape, spacing: float) -> jnp.ndarray:
     return jnp.asarray(sampling.pad_to_multiple(shape.boundary_samples(spacing), _cl._BLOCK), jnp.float32)
-
-
-def _point_interference(geom: _cl.Geometry, q: np.ndarray, refinements: int) -> list:
-    """Certified ``q[b] ∈ Cfree`` tests (hand ``b``): True = certainly interferes, False = certainly
-    free, None = unknown after ``refinements`` finer boundary samplings."""
-    out = [None] * len(q)
-    todo = np.arange(len(q))
-    for _ in range(refinements + 1):
-        b = _cl.evaluate(geom, q[todo], todo, cells=(np.zeros(q.shape[1]), 0.0))   # points: zero-size cells
-        for j, i in enumerate(todo):
-            out[i] = True if b[2, j] < 0 else (False if b[0, j] > 0 else None)
-        todo = np.array([i for i in todo if out[i] is None], np.int64)
-        if len(todo) == 0:
-            break
-        h = geom.spacing / 4
-        geom = dataclasses.replace(geom, spacing=h, samples=_samples(geom.shape, h))
-    return out
 
 
 def _evaluate_cells(geom, grid: Grid, flat_idx: np.ndarray, which: np.ndarray) -> np.ndarray:
@@ -428,33 +416,6 @@ def _fill(c, start, stop, stop_above, grid: Grid, stats: dict, region=None):
     full = np.full(grid.shape, False if dtype == bool else -np.inf, dtype)
     full[box] = np.asarray(w)
     return full
-
-
-def _analyse(fields, grid: Grid, q, interference, known_under, region, stats):
-    """Certain conditions at one level. ``known_under``: cells already known to be in ``K⁻`` (the
-    upsampled ``K⁻`` of the coarser level: children of free cells are free and stay connected), used
-    as extra seeds — the thresholded fills are the same, in fewer passes. ``region``: the upsampled
-    ``K⁺`` of the coarser level (``K⁺`` only shrinks under refinement), or None."""
-    lo_r, _, hi_r, lo_s, _, hi_s = fields
-    outer = grid.outer_ring()
-    seed = grid.cells_containing(q) | known_under
-    never = np.zeros(grid.shape, bool)
-    passable = hi_r >= 0                         # not certainly blocked
-    k_over = _fill(passable, seed & passable, never, False, grid, stats, region)
-    reach_over = bool(np.any(k_over & outer))
-    soft_true = not bool(np.any(k_over & (hi_s >= 0)))
-    caged = True if (interference is False and not reach_over) else None
-    soft = True if soft_true else None
-    k_under = known_under
-    if caged is None or soft is None:
-        free = lo_r > 0                          # certainly free
-        k_under = _fill(free, seed & free, outer, False, grid, stats, region) | known_under
-        escapes = bool(np.any(k_under & outer))
-        if escapes:
-            caged, soft = False, False       # Qdist cells are certainly free of every part
-        elif soft is None and np.any(k_under & (lo_s > 0)):
-            soft = False
-    return caged, soft, k_over, k_under
 
 
 def pose_tolerance(component: np.ndarray, grid: Grid, q: np.ndarray, radius: float) -> tuple[float, float, float]:
@@ -580,136 +541,44 @@ def check(scene: Scene, keep_fields: bool = True) -> CageResult:
 
 def check_many(scenes: list[Scene], keep_fields: bool = False, envelope: np.ndarray | None = None
                ) -> list[CageResult]:
-    """Certified checks of scenes that share the object, the hand family, the hand pose and the grid
-    spec (hand parameters and object poses may differ): one shared grid, every level's cells of all
-    scenes evaluated together (in fixed-size chunks of one hand each), the scenes' fills and measures
-    computed concurrently on the host's cores (:func:`_each`). Each result is what :func:`check`
-    gives on that scene's grid; ``timings`` are those of the whole batch (``stats['batch_size']``).
-    ``envelope``: a box the grid must cover as well (see :func:`prepare_many`)."""
-    t_start = time.perf_counter()
-    spec = scenes[0].grid
+    """Certified checks of scenes that share the object, the hand family and its static structure and
+    the grid spec (hand parameters, object poses and hand placements may differ): the geometry of all
+    their hands is prepared once, on one shared root grid (covering ``envelope`` too, see
+    :func:`prepare_many`, so a sweep's results do not depend on how it is batched), and each scene is
+    then checked on its own sparse cells (:func:`cagejax.cspace.sparse.run`), the scenes concurrently
+    on the host's cores (:func:`_each`). Each result is what :func:`check` gives on that scene with the
+    same envelope; ``timings`` are the scene's own, ``stats['batch_size']`` the batch's size.
+    ``keep_fields``: also paint the final cells onto the target-resolution grid
+    (:class:`CSpace`, for plots and witnesses)."""
     prep = prepare_many(scenes, envelope)
-    geom, q = prep.geom, prep.q
-    n = len(scenes)
-    cells = np.zeros(n, np.int64)
-    sdf_evals = np.zeros(n, np.int64)
-    stats = [dict() for _ in range(n)]
-    timing = {"clearance": 0.0, "topology": 0.0}
+    return _each(lambda b: _finish(scenes[b], prep, b, len(scenes), keep_fields), range(len(scenes)))
 
-    def evaluate(grid, idx, which):
+
+def _finish(scene: Scene, prep: _Prepared, b: int, batch: int, keep_fields: bool) -> CageResult:
+    """Scene ``b`` of ``prep``: the sparse check, then (for a grasp) the pose tolerances and (with
+    ``keep_fields``) the C-space fields on the target grid."""
+    spec = scene.grid
+    out = _sparse.run(prep, b, spec)
+    res = out.result
+    stats = dict(res.stats, batch_size=batch)
+    target, q = prep.target, prep.q[b]
+    cs, tol = None, (None, None, None)
+    if out.masks and (keep_fields or res.verdict == "grasp"):
         t0 = time.perf_counter()
-        out = _evaluate_cells(geom, grid, idx, which)
-        np.add.at(cells, which, 1)
-        np.add.at(sdf_evals, which, _cl.sdf_evaluations_per_config(geom))
-        timing["clearance"] += time.perf_counter() - t0
-        return out
-
-    t0 = time.perf_counter()
-    interference = _point_interference(geom, q, spec.max_refinements + 2)
-    np.add.at(cells, np.arange(n), 1)
-    timing["clearance"] += time.perf_counter() - t0
-    scale = 2 * math.pi / prep.period if prep.period else 2 * math.pi
-    results: list[CageResult | None] = [None] * n
-
-    def common(b, grid, refinements, per_level):
-        return dict(stats[b], cells_evaluated=int(cells[b]), sdf_evaluations=int(sdf_evals[b]), batch_size=n,
-                    theta_period=prep.period, sample_spacing=geom.spacing, dense_cells=grid.size,
-                    refinements=refinements, levels=list(per_level), cell_size=[float(v) for v in grid.cell_size])
-
-    for b in range(n):
-        if interference[b] is True:
-            results[b] = CageResult("interference", False, False, None, True, None, None, None,
-                                    list(prep.target.shape), {}, common(b, prep.target, 0, []))
-
-    def finish(b, fb, k_over_b, k_under_b, caged_b, soft_b, grid, refinements, per_level):
-        """Measures from the nominal fill at this scene's finest level, and its result."""
-        outer = grid.outer_ring()
-        seed = grid.cells_containing(q[b])
-        # warm start: cells of K⁻ are joined to q_obj through cells of positive clearance, so 0 is below
-        # their nominal fill value. A certainly free q_obj has clearance >= 0 whatever its cell centre says.
-        seed_value = np.maximum(fb[1], 0.0) if interference[b] is False else fb[1]
-        start = np.where(seed, seed_value, np.where(k_under_b, 0.0, -np.inf))
-        w_nom = _fill(fb[1], start, np.zeros(grid.shape, bool), np.inf, grid, stats[b])
-        k_nom = w_nom >= 0
-        enclosed = bool(np.any(k_nom)) and not bool(np.any(k_nom & outer))
-        cs = CSpace(grid, fb, w_nom, k_over_b, k_under_b, q[b], tuple(float(v) for v in scenes[b].hand_pose)) \
-            if keep_fields else None
-        verdict = verdict_of(interference[b], caged_b, soft_b)
-        tol = (None, None, None)
-        if verdict == "grasp":
-            # K⁻ at this level (a scene certain early carries only the coarser levels' K⁻)
-            free = fb[0] > 0
-            k_under_b = _fill(free, (seed | k_under_b) & free, np.zeros(grid.shape, bool), False, grid, stats[b],
-                              k_over_b) | k_under_b
-            tol = pose_tolerance(k_under_b, grid, q[b], geom.radius)
-            local = _local_pose_tolerance(geom, grid, q[b], b, k_over_b)
+        fields, masks = _sparse.rasterize(out.tree, target.shape, spec.coarse_levels, out.masks)
+        if res.verdict == "grasp":
+            tol = pose_tolerance(masks["under"], target, q, prep.geom.radius)
+            local = _local_pose_tolerance(prep.geom, target, q, b, masks["over"])
             tol = tuple(max(x, y) for x, y in zip(tol, local))
-        results[b] = CageResult(
-            verdict, _and3(caged_b, soft_b), caged_b, soft_b,
-            interference[b], float(np.max(w_nom[outer])),
-            float(np.count_nonzero(k_nom) * grid.cell_volume() * scale) if enclosed else None,
-            float(-np.max(fb[4][k_nom])) if enclosed else None,
-            list(grid.shape), {}, common(b, grid, refinements, per_level), cs, *tol)
-
-    # the scenes still being refined ("live"), as rows of the arrays below
-    live = [b for b in range(n) if results[b] is None]
-    grid = prep.target.coarsened(spec.coarse_levels)
-    m = len(live)
-    fields = np.zeros((m, 6) + grid.shape, np.float32)
-    if live:
-        every = np.tile(np.arange(grid.size), m)
-        which = np.repeat(np.array(live), grid.size)
-        fields = evaluate(grid, every, which).reshape((6, m) + grid.shape).swapaxes(0, 1).copy()
-    k_under = np.zeros((m,) + grid.shape, bool)
-    k_over = np.zeros((m,) + grid.shape, bool)
-    region = [None] * m
-    caged, soft = [None] * m, [None] * m
-    level = refinements = 0
-    per_level = []
-    while live:
-        t0 = time.perf_counter()
-        analysed = _each(lambda i: _analyse(fields[i], grid, q[live[i]], interference[live[i]], k_under[i],
-                                            region[i], stats[live[i]]), range(len(live)))
-        for i, row in enumerate(analysed):
-            caged[i], soft[i], k_over[i], k_under[i] = row
-        timing["topology"] += time.perf_counter() - t0
-        if level >= spec.coarse_levels:                 # at or beyond the target resolution
-            last = refinements >= spec.max_refinements or grid.refined().size > spec.max_cells
-            done = {i for i, b in enumerate(live) if last or verdict_of(interference[b], caged[i], soft[i]) != "unknown"}
-            t0 = time.perf_counter()
-            _each(lambda i: finish(live[i], fields[i], k_over[i], k_under[i], caged[i], soft[i], grid, refinements,
-                                   per_level), sorted(done))
-            timing["topology"] += time.perf_counter() - t0
-            keep = [i for i in range(len(live)) if i not in done]
-            if not keep:
-                break
-            live = [live[i] for i in keep]
-            fields, k_over, k_under = fields[keep], k_over[keep], k_under[keep]
-            caged, soft = [caged[i] for i in keep], [soft[i] for i in keep]
-            refinements += 1
-            delta_next = grid.refined().motion_bound(geom.radius)
-            if geom.spacing > delta_next:
-                h = 0.5 * delta_next
-                geom = dataclasses.replace(geom, spacing=h, samples=_samples(geom.shape, h))
-        m = len(live)
-        f = fields
-        boundary = ~((f[:, 0] > 0) | (f[:, 2] < 0)) | ~((f[:, 3] > 0) | (f[:, 5] < 0))
-        refine = boundary & k_over
-        per_level.append({"shape": list(grid.shape), "refined_fraction": float(refine.mean())})
-        parts = [children(grid, refine[i]) for i in range(m)]
-        idx = np.concatenate(parts)
-        which = np.repeat(np.array(live), [len(p) for p in parts])
-        rows = np.repeat(np.arange(m), [len(p) for p in parts])
-        k_under = upsample(k_under, batch_axes=1)
-        region = [upsample(k_over[i]) for i in range(m)]
-        k_over = upsample(k_over, batch_axes=1)
-        grid = grid.refined()
-        fields = upsample(fields, batch_axes=2).reshape((m, 6, grid.size))
-        if len(idx):
-            fields[rows, :, idx] = evaluate(grid, idx, which).T
-        fields = fields.reshape((m, 6) + grid.shape)
-        level += 1
-
-    timings = {"total_s": time.perf_counter() - t_start, "clearance_s": timing["clearance"],
-               "topology_s": timing["topology"]}
-    return [dataclasses.replace(r, timings=timings) for r in results]
+        if keep_fields:
+            nominal = np.where(np.isnan(fields[1]), -np.inf, fields[1]).astype(np.float32)
+            seed = target.cells_containing(q)
+            seed_value = np.maximum(nominal, 0.0) if res.interference is False else nominal
+            start = np.where(seed, seed_value, np.where(masks["under"], 0.0, -np.inf))
+            fill = _fill(nominal, start, np.zeros(target.shape, bool), np.inf, target, {})
+            cs = CSpace(target, fields, fill, masks["over"], masks["under"], q,
+                        tuple(float(v) for v in scene.hand_pose))
+        res.timings["total_s"] += time.perf_counter() - t0
+    return CageResult(**dict({f.name: getattr(res, f.name) for f in dataclasses.fields(_sparse.SparseResult)},
+                             stats=stats), resolution=list(target.shape), cspace=cs,
+                      pose_tolerance_translation=tol[0], pose_tolerance_rotation=tol[1], pose_tolerance_ball=tol[2])

@@ -19,6 +19,5 @@ hand:
     pad_thickness: 0.006
 grid:
   resolution: [128, 128, 64]
-  max_refinements: 1               # a sweep point next to a threshold stays unknown rather than costing 512² grids
 sweep:
   width: {start: 0.038, stop: 0.056, num: 19}   # 1 mm steps: interference, grasp, the unknown band, not caged

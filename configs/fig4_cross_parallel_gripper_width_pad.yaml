@@ -19,7 +19,6 @@ hand:
     pad_thickness: 0.006
 grid:
   resolution: [128, 128, 64]
-  max_refinements: 1               # points next to a threshold stay unknown rather than costing 512² grids
 sweep:
   width: {start: 0.038, stop: 0.054, num: 17}        # m, 1 mm steps
   pad_thickness: {start: 0.002, stop: 0.010, num: 9} # m, 1 mm steps

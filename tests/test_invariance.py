@@ -206,7 +206,7 @@ def test_far_hand_poses_give_identical_answers(builder, args):
                      "capture_measure", "deformation_depth", "pose_tolerance_translation",
                      "pose_tolerance_rotation", "resolution"):
             assert getattr(r, name) == getattr(r0, name), name
-        assert np.array_equal(r.cspace.fields, r0.cspace.fields)
+        assert np.array_equal(r.cspace.fields, r0.cspace.fields, equal_nan=True)   # NaN: cells never evaluated
 
 
 def test_world_outputs_are_the_hand_pose_applied_in_float64():

@@ -148,12 +148,6 @@ def assert_consistent_booleans(res):
         assert res.grasp == _and3(res.caged, res.soft_deformation)
 
 
-def coarsest_half_diagonal(res, scene):
-    """Half-diagonal of the coarsest cells whose (upsampled) values may sit in the finest fields."""
-    cell = np.asarray(res.stats["cell_size"][:2]) * 2 ** (res.stats["refinements"] + scene.grid.coarse_levels)
-    return 0.5 * float(np.linalg.norm(cell))
-
-
 def assert_matches_oracle(res, orc, scene, check_escape=True):
     assert_consistent_booleans(res)
     # the central property: certain answers are never wrong
@@ -169,8 +163,9 @@ def assert_matches_oracle(res, orc, scene, check_escape=True):
         assert res.soft_deformation == orc["soft"], (res.soft_deformation, orc)
     if res.verdict == "interference":
         return
-    # measures: signs follow from the certificates, values from the closed forms within resolution
-    tol = coarsest_half_diagonal(res, scene) + res.stats["sample_spacing"] + 1e-6
+    # measures: signs follow from the certificates; the certified intervals hold the closed forms,
+    # and the reported (nominal) values lie in their intervals
+    eps = 1e-6
     if res.caged is True:
         assert res.escape_clearance < 0
     if res.caged is False:
@@ -181,9 +176,13 @@ def assert_matches_oracle(res, orc, scene, check_escape=True):
         assert res.deformation_depth is not None and res.deformation_depth < 0
         assert res.capture_measure is not None and res.capture_measure > 0
     if res.caged is True and res.deformation_depth is not None:
-        assert abs(res.deformation_depth - orc["depth"]) <= tol, (res.deformation_depth, orc["depth"], tol)
+        lo, hi = res.deformation_depth_bounds
+        assert lo - eps <= orc["depth"] <= hi + eps, (lo, orc["depth"], hi)
+        assert lo - eps <= res.deformation_depth <= hi + eps, (lo, res.deformation_depth, hi)
     if check_escape and orc["escape"] is not None and res.caged is not None:
-        assert abs(res.escape_clearance - orc["escape"]) <= tol, (res.escape_clearance, orc["escape"], tol)
+        lo, hi = res.escape_clearance_bounds
+        assert lo - eps <= orc["escape"] <= hi + eps, (lo, orc["escape"], hi)
+        assert lo - eps <= res.escape_clearance <= hi + eps, (lo, res.escape_clearance, hi)
 
 
 # --- the docs/oracles.md example numbers ------------------------------------------------------------

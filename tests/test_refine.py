@@ -207,9 +207,14 @@ def test_gradient_agrees_with_finite_differences_away_from_kinks(fig4):
     s = point_scene(fig4, {"width": 0.044})
     res = check(s, keep_fields=True)
     w = R.witnesses(s, res)
-    # the escape witness is the cell that sets the escape clearance
-    cell = R.bottleneck_cell(res.cspace)
-    assert float(res.cspace.fields[1][tuple(cell)]) == res.escape_clearance
+    # the escape witness is the cell that sets the escape clearance of the C-space fields (the final
+    # cells painted onto the target grid), which lies in the check's certified escape interval
+    cs = res.cspace
+    cell = R.bottleneck_cell(cs)
+    v = float(np.max(np.where(cs.grid.outer_ring(), cs.fill, -np.inf)))
+    assert float(cs.fields[1][tuple(cell)]) == v
+    lo, hi = res.escape_clearance_bounds
+    assert lo <= v <= hi
     names = ("width", "tip_length", "pad_thickness", "finger_length")
     base = _params(s, names)
 

@@ -1,9 +1,10 @@
-"""The sparse certified engine (:mod:`cagejax.cspace.sparse`): its cell tree against brute force, its
-flood against ``scipy.ndimage.label``, its motion bound against sampled motions, and its verdicts
-against the dense engine (:func:`cagejax.check`) and the closed-form oracles.
+"""The sparse certified engine (:mod:`cagejax.cspace.sparse`, behind :func:`cagejax.check`): its cell
+tree against brute force, its flood against ``scipy.ndimage.label``, its motion bound against sampled
+motions, and its verdicts against the dense engine it replaced (``tests/dense_reference.py``) and the
+closed-form oracles.
 
 Properties checked on every scene: a certain sparse verdict never contradicts a certain dense one;
-where the dense engine is certain the sparse one is too (its finest level is at least as fine); a
+where the dense engine is certain the sparse one is too (both allowed the same finest level); a
 certain verdict never contradicts a closed form; the certified intervals contain the closed-form
 values. ``CAGEJAX_SPARSE_SCENES`` sets how many randomised scenes run (default 40).
 """
@@ -22,6 +23,7 @@ from cagejax import GridSpec, check
 from cagejax.config import load_scene, scene_from_dict
 from cagejax.cspace import sparse as sp
 from cagejax.shapes import SHAPES
+from dense_reference import check_dense
 from test_oracles import (assert_consistent_booleans, oracle_disc_robots, oracle_gripper,
                           scene_disc_robots, scene_gripper)
 
@@ -212,7 +214,7 @@ def test_flood_matches_ndimage_label(seed, monkeypatch):
     root = prep.target
     root = type(root)(root.lower, root.upper, shape, root.periodic, root.translation_axes)
     prep = type(prep)(prep.geom, root, prep.q, prep.period)
-    eng = sp._Engine(prep, GridSpec(coarse_levels=0, max_refinements=0), sp.SparseSettings(extra_levels=0))
+    eng = sp._Engine(prep, 0, GridSpec(coarse_levels=0, max_refinements=0))
     eng.tree.distant[:] = False
     eng.tree.evaluated[:] = False
     evaluated = []
@@ -281,8 +283,8 @@ def test_paper_configs_agree_with_dense(name):
                  f"grid.coarse_levels={GRID_SMALL['coarse_levels']}",
                  f"grid.max_refinements={GRID_SMALL['max_refinements']}"]
     scene = load_scene(os.path.join(CONFIGS, name), overrides)
-    dense = check(scene, keep_fields=False)
-    res = sp.check_sparse(scene)
+    dense = check_dense(scene, keep_fields=False)
+    res = check(scene, keep_fields=False)
     _agree(dense, res, name)
     _bounds_consistent(res)
 
@@ -339,14 +341,13 @@ N_RANDOM = int(os.environ.get("CAGEJAX_SPARSE_SCENES", "40"))
 @pytest.mark.parametrize("k", range(N_RANDOM))
 def test_random_scenes_agree_with_dense(k):
     scene = random_scene(k)
-    dense = check(scene, keep_fields=False)
-    # the dense engine's finest level, and a few boundary-sample halvings: few compiled kernels
-    res = sp.check_sparse(scene, sp.SparseSettings(spacing_steps=2, extra_levels=0, max_seconds=60))
+    dense = check_dense(scene, keep_fields=False)
+    res = check(scene, keep_fields=False)        # the same finest level as the dense engine
     _agree(dense, res, k)
     _bounds_consistent(res)
 
 
-ORACLE_GRID = GridSpec(resolution=(32, 32, 16), coarse_levels=1, max_refinements=2)
+ORACLE_GRID = GridSpec(resolution=(32, 32, 16), coarse_levels=1, max_refinements=6)
 
 
 @pytest.mark.parametrize("n, rho", [(3, 0.1470), (3, 0.1520), (3, 0.160), (3, 0.1680), (3, 0.1715),
@@ -355,7 +356,7 @@ ORACLE_GRID = GridSpec(resolution=(32, 32, 16), coarse_levels=1, max_refinements
 def test_disc_robots_oracle(n, rho):
     scene = scene_disc_robots(n, rho, grid=ORACLE_GRID)
     orc = oracle_disc_robots(n, rho)
-    res = sp.check_sparse(scene)
+    res = check(scene, keep_fields=False)
     _oracle_sound(res, orc)
 
 
@@ -363,7 +364,7 @@ def test_disc_robots_oracle(n, rho):
 def test_gripper_oracle(w):
     scene = scene_gripper(w, grid=ORACLE_GRID)
     orc = oracle_gripper(w)
-    res = sp.check_sparse(scene)
+    res = check(scene, keep_fields=False)
     _oracle_sound(res, orc)
 
 
@@ -379,7 +380,7 @@ def test_decisive_away_from_thresholds(hand, x):
         scene, orc = scene_gripper(x, grid=ORACLE_GRID), oracle_gripper(x)
     else:
         scene, orc = scene_disc_robots(3, x, grid=ORACLE_GRID), oracle_disc_robots(3, x)
-    res = sp.check_sparse(scene)
+    res = check(scene, keep_fields=False)
     _oracle_sound(res, orc)
     assert res.verdict == orc["verdict"], (res.verdict, orc["verdict"], res.to_json())
 
@@ -408,6 +409,6 @@ def test_fig4_near_threshold_is_decided():
     leaves 50 mm unknown (a free passage about 0.47 mm wide); the sparse one certifies the escape."""
     for w in (0.051, 0.050):
         scene = load_scene(os.path.join(CONFIGS, "fig4_cross_parallel_gripper.yaml"), [f"hand.params.width={w}"])
-        res = sp.check_sparse(scene)
+        res = check(scene, keep_fields=False)
         assert res.verdict == "not_caged", (w, res.to_json())
         assert res.escape_clearance_bounds[0] > 0 and len(res.witness) > 1

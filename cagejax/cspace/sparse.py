@@ -56,6 +56,8 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, dijk
 from . import clearance as _cl
 
 LOWER_R, NOMINAL_R, UPPER_R, LOWER_S, NOMINAL_S, UPPER_S = range(6)   # rows of the bounds
+SPACING_STEPS = 1   # halvings of the boundary sample spacing allowed beyond one per level of refinement
+BURST = 1           # refinements of a chosen cell in a row before the flood is redone
 
 
 # --------------------------------------------------------------------------------------------------
@@ -431,32 +433,18 @@ class _Graph:
 
 
 @dataclasses.dataclass(frozen=True)
-class SparseSettings:
-    """``tolerance`` (m): a condition still open when its certified interval around the threshold is
-    narrower than this stops being refined. ``extra_levels``: levels per axis allowed beyond the
-    dense engine's finest (``coarse_levels + max_refinements`` halvings of the root cells).
-    ``spacing_steps``: how many times the boundary sample spacing may be halved. ``burst``: how many
-    times a cell chosen for refinement is refined again (its children still boundary, and so on)
-    before the flood is redone. ``max_cells``:
-    evaluated cells; ``max_seconds``: wall time (both caps give ``unknown`` with the reason)."""
-    tolerance: float = 1e-4
-    extra_levels: int = 4
-    spacing_steps: int = 6
-    max_cells: int = 1_000_000
-    max_seconds: float = 60.0
-    burst: int = 1
-
-
-@dataclasses.dataclass(frozen=True)
 class SparseResult:
-    """Result of :func:`check_sparse`. Lengths in m, ``capture_measure`` in m²·rad (over a full turn
-    of θ). ``*_bounds``: certified ``[lo, hi]`` of the quantity deciding each condition (±inf, None in
-    JSON, where unbounded on that side). ``undecided``: the conditions left open; ``stats['stopped']``
-    says why refinement ended early (a cap, or the finest level). ``escape_clearance``: the nominal
-    bottleneck over the evaluated cells; when no evaluated path leaves a certain cage, the certified
-    upper bound of the escape clearance instead (an escape needs at least that much penetration).
-    ``witness``: for a certain escape, the centres ``[L, d]`` of a chain of face-adjacent, certainly
-    free cells from ``q_obj`` to a distant cell (hand frame)."""
+    """The certified answer of the sparse engine (for one scene). Lengths in m; ``capture_measure`` in
+    the unit of the pose space (2D: m²·rad over a full turn of θ). ``*_bounds``: certified ``[lo, hi]``
+    of the quantity deciding each condition (±inf, None in JSON, where unbounded on that side):
+    interference — the clearance at ``q_obj`` (interferes iff negative); escape — the escape clearance
+    (caged iff negative); deformation — the deformation depth ``-max c'`` over the component of
+    ``q_obj`` (soft condition iff positive). ``undecided``: the conditions left open (each within
+    ``grid.tolerance`` of its threshold, or stopped by a cap: ``stats['stopped']`` says which).
+    ``escape_clearance``: the nominal bottleneck over the evaluated cells; when no evaluated path
+    leaves a certain cage, the certified upper bound instead (an escape needs at least that much
+    penetration). ``witness``: for a certain escape, the centres ``[L, d]`` of a chain of
+    face-adjacent, certainly free cells from ``q_obj`` to a distant cell (hand frame)."""
     verdict: str
     grasp: bool | None
     caged: bool | None
@@ -485,19 +473,35 @@ class SparseResult:
         return d
 
 
-class _Engine:
-    """State of one sparse check: the tree, the edge set, the per-step geometries."""
+@dataclasses.dataclass
+class Outcome:
+    """What :func:`run` leaves for the caller besides the answer: the tree and the final masks over
+    its cell ids (``over`` = ``K⁺``, ``under`` = ``K⁻``, ``nominal`` = the nominal ``ICS(q_obj)``), to
+    rasterize (:func:`rasterize`) and to derive pose tolerances from."""
+    result: SparseResult
+    tree: "_Tree"
+    masks: dict
 
-    def __init__(self, prep, spec, settings: SparseSettings):
+
+class _Engine:
+    """State of one sparse check: the tree, the edge set, the per-step geometries. ``prep``: the
+    prepared geometry of one or more hands (:func:`cagejax.caging.prepare_many`), ``hand``: which of
+    them this check is of; ``spec``: the scene's :class:`cagejax.caging.GridSpec` (root cells, level
+    cap, caps and tolerance)."""
+
+    def __init__(self, prep, hand: int, spec):
         from ..caging import _samples            # late: caging imports this package
         self._samples = _samples
-        self.settings = settings
+        self.spec = spec
+        self.hand = int(hand)
+        self.spacing_steps = max(int(spec.max_refinements), 0) + SPACING_STEPS
         self.geom0 = prep.geom
         root = prep.target.coarsened(spec.coarse_levels)
-        cap = spec.coarse_levels + max(spec.max_refinements, 0) + settings.extra_levels
+        cap = spec.coarse_levels + max(spec.max_refinements, 0)
         self.space = PlanarCells.from_grid(root, prep.geom.radius, cap)
         self.tree = _Tree(self.space)
-        self.q = np.asarray(prep.q, np.float64)
+        q = np.asarray(prep.q, np.float64)
+        self.q = q[self.hand] if q.ndim == 2 else q
         self.period = prep.period
         self.geoms = {0: prep.geom}
         self.src = np.zeros(0, np.int64)
@@ -506,8 +510,7 @@ class _Engine:
         self.sdf = 0
         self.deadline = math.inf          # wall-clock time (perf_counter) after which refinement stops
         self.kernel_s = 0.0
-        box = np.asarray(prep.geom.bbox_all[0], np.float64)
-        self.far_box = box
+        self.far_box = np.asarray(prep.geom.bbox_all[self.hand], np.float64)
         self.far_margin = float(getattr(prep.geom, "rounding", 1e-7)) + 1e-9
         self._mark_distant(np.arange(self.tree.n))
 
@@ -551,7 +554,8 @@ class _Engine:
             trans, rot = self.space.motion_terms(level)
             geom = self.geom(int(row[-1]))
             centres = self.space.centres(t.level[sel], t.index[sel])
-            b = _cl.evaluate(geom, centres, None, cells=(self.space.half_widths(level)[0], float(trans[0] + rot[0])))
+            which = np.full(len(sel), self.hand, np.int32)
+            b = _cl.evaluate(geom, centres, which, cells=(self.space.half_widths(level)[0], float(trans[0] + rot[0])))
             t.bounds[sel] = b.T
             self.sdf += len(sel) * _cl.sdf_evaluations_per_config(geom)
         t.evaluated[ids] = True
@@ -561,13 +565,13 @@ class _Engine:
     def refine(self, ids: np.ndarray, soft: bool) -> bool:
         """Refine cells ``ids``, each along the terms that dominate its uncertainty
         (:meth:`PlanarCells.split_choice`), evaluate the new cells, and repeat on those still
-        boundary (rigid, or also rigid ∪ soft with ``soft``), ``settings.burst`` passes in all. False
+        boundary (rigid, or also rigid ∪ soft with ``soft``), ``BURST`` passes in all. False
         if none of ``ids`` could be refined (finest level and spacing)."""
         t = self.tree
         d = self.space.ndim
-        steps = self.settings.spacing_steps
+        steps = self.spacing_steps
         spacing = self.geom0.spacing / (1 << np.arange(steps + 1))
-        for k in range(self.settings.burst):
+        for k in range(BURST):
             if not len(ids):
                 break
             choice = self.space.split_choice(t.level[ids], 0.5 * spacing[t.step[ids]], t.step[ids] >= steps)
@@ -576,7 +580,7 @@ class _Engine:
                 return k > 0
             ids, choice = ids[act], choice[act]
             # within the cell cap: at most 2^d new cells per refined cell
-            room = max(self.settings.max_cells - self.cells, 0) >> d
+            room = max(self.spec.max_cells - self.cells, 0) >> d
             if k > 0 and (room < len(ids) or time.perf_counter() > self.deadline):
                 break
             ids, choice = ids[:max(room, 1)], choice[:max(room, 1)]
@@ -611,6 +615,36 @@ class _Engine:
         keep = t.leaf(self.src) & t.leaf(self.dst)
         self.src, self.dst = self.src[keep], self.dst[keep]
 
+    def penetration(self, seeds: np.ndarray, deadline: float) -> tuple[float, float]:
+        """The escape clearance of a closed cage (negative: the least penetration of the rigid parts an
+        escape needs), by a widest-path search through the blocked cells around the cage, evaluated
+        as it reaches them at their current level: with ``v`` the nominal bottleneck from ``q_obj``
+        to a distant cell over the evaluated cells (-inf while there is no such path), the
+        unevaluated leaves next to the cells joined to ``q_obj`` through nominal values above ``v``
+        could raise it — they are evaluated, and the search goes on until there are none (or a cap
+        stops it). Returns ``(v, lower)``: ``lower`` = the same bottleneck of the lower bounds, a
+        certified lower bound of the escape clearance (every chain of face-adjacent cells holds a
+        continuous path)."""
+        t = self.tree
+        while True:
+            n = t.n
+            ev = (t.child[:n] < 0) & t.evaluated[:n]
+            self.add_edges(np.flatnonzero(ev & ~t.distant[:n]))
+            self.prune_edges()
+            g = _Graph(n, self.src, self.dst, ev)
+            b = t.bounds[g.ids].astype(np.float64)
+            far = t.distant[g.ids]
+            sd = g.local[seeds]
+            sd = sd[sd >= 0]
+            v = g.bottleneck(np.ones(g.m, bool), b[:, NOMINAL_R], sd, far)
+            region = np.zeros(n, bool)
+            region[g.ids[g.reached(b[:, NOMINAL_R] > v, sd)]] = True
+            nxt = self.dst[region[self.src]]
+            fresh = np.unique(nxt[~t.evaluated[nxt]])
+            if not len(fresh) or time.perf_counter() > deadline or self.cells > self.spec.max_cells:
+                return v, g.bottleneck(np.ones(g.m, bool), b[:, LOWER_R], sd, far)
+            self.evaluate(fresh)
+
     def flood(self, deadline: float):
         """Lazy flood of ``K⁺`` from the leaves containing ``q_obj``: returns ``(seeds, k_over,
         reached, complete)``: masks over cell ids — ``reached`` = ``K⁺`` and the leaves next to it —
@@ -636,7 +670,7 @@ class _Engine:
             if not len(fresh):
                 complete = True
                 break
-            if time.perf_counter() > deadline or self.cells > self.settings.max_cells:
+            if time.perf_counter() > deadline or self.cells > self.spec.max_cells:
                 complete = False
                 break
             self.evaluate(fresh)
@@ -675,19 +709,18 @@ def _local_focus(g: _Graph, kov, b, seeds, far) -> tuple[np.ndarray, np.ndarray]
     return (tube, near) if tau > 0 else (near, tube)
 
 
-def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseResult:
-    """Certified caging-based-grasp check of one scene on sparse cells (see the module docstring).
-    ``scene``: a :class:`cagejax.caging.Scene`; its ``grid`` gives the root cells (the target
-    resolution coarsened ``coarse_levels`` times) and the finest level (``coarse_levels +
-    max_refinements + settings.extra_levels`` halvings of a root cell per axis)."""
-    from ..caging import _and3, prepare, verdict_of
+def run(prep, hand: int, spec) -> Outcome:
+    """Certified caging-based-grasp check of hand ``hand`` of ``prep`` (:func:`cagejax.caging.prepare_many`)
+    on sparse cells (see the module docstring). ``spec``: the scene's :class:`cagejax.caging.GridSpec`:
+    the root cells are its target resolution coarsened ``coarse_levels`` times, the finest level
+    ``coarse_levels + max_refinements`` halvings of a root cell per axis; ``tolerance``, ``max_cells``
+    (evaluated cells) and ``max_seconds`` stop refinement."""
+    from ..caging import _and3, verdict_of
     t_start = time.perf_counter()
-    deadline = t_start + settings.max_seconds
-    spec = scene.grid
-    prep = prepare(scene)
-    eng = _Engine(prep, spec, settings)
+    deadline = t_start + spec.max_seconds
+    eng = _Engine(prep, hand, spec)
     eng.deadline = deadline
-    tol = settings.tolerance
+    tol = spec.tolerance
     timings = {}
     stopped = None
 
@@ -695,12 +728,13 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
     step = 0
     q = eng.q[None]
     while True:
-        b = _cl.evaluate(eng.geom(step), q, None, cells=(np.zeros(q.shape[1]), 0.0))
+        b = _cl.evaluate(eng.geom(step), q, np.full(1, eng.hand, np.int32), cells=(np.zeros(q.shape[1]), 0.0))
         eng.cells += 1
         eng.sdf += _cl.sdf_evaluations_per_config(eng.geom(step))
         lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
+        lo_soft_q = float(b[LOWER_S, 0])     # c'(q_obj) >= this: a lower bound of max c' over its component
         interference = True if hi_q < 0 else (False if lo_q > 0 else None)
-        if interference is not None or hi_q - lo_q < tol or step + 2 > settings.spacing_steps + 2:
+        if interference is not None or hi_q - lo_q < tol or step + 2 > eng.spacing_steps + 2:
             break                            # the point test may go two halvings finer than the cells
         step += 2
     interference_bounds = [lo_q, hi_q]
@@ -709,21 +743,29 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
     def result(verdict, caged, soft, esc, cap, depth, esc_b, depth_b, undecided, rounds, witness=None):
         timings["total_s"] = time.perf_counter() - t_start
         timings["clearance_s"] = eng.kernel_s
+        timings["topology_s"] = timings["total_s"] - eng.kernel_s
         t = eng.tree
         leaves = np.flatnonzero(t.child[:t.n] < 0)
         lv = t.level[leaves]
+        finest = lv.max(0) if len(lv) else np.zeros(eng.space.ndim, np.int64)
+        beyond = finest - spec.coarse_levels
         stats = {"cells_evaluated": int(eng.cells), "sdf_evaluations": int(eng.sdf), "rounds": rounds,
-                 "leaves": int(len(leaves)), "max_level": [int(v) for v in lv.max(0)] if len(lv) else [],
+                 "leaves": int(len(leaves)), "max_level": [int(v) for v in finest],
                  "level_cap": list(eng.space.max_level), "root_shape": list(eng.space.root_shape),
-                 "theta_period": eng.period, "sample_spacing_finest": float(eng.geom(int(t.step[:t.n].max())).spacing),
-                 "tolerance": tol}
+                 "refinements": int(max(beyond.max(), 0)),
+                 # the uniform grid of the finest cells reached, over the same box: what a dense engine
+                 # would evaluate to reach the same resolution
+                 "dense_cells": int(np.prod(np.asarray(eng.space.root_shape, np.float64) * 2.0 ** finest)),
+                 "cell_size": [float(w) for w in np.asarray(eng.space.root_width) / 2 ** spec.coarse_levels],
+                 "theta_period": eng.period, "sample_spacing": float(eng.geom0.spacing),
+                 "sample_spacing_finest": float(eng.geom(int(t.step[:t.n].max())).spacing), "tolerance": tol}
         if stopped:
             stats["stopped"] = stopped
         return SparseResult(verdict, _and3(caged, soft), caged, soft, interference, esc, cap, depth,
                             interference_bounds, esc_b, depth_b, undecided, stats, dict(timings), witness)
 
     if interference is True:
-        return result("interference", False, None, None, None, None, None, None, [], 0)
+        return Outcome(result("interference", False, None, None, None, None, None, None, [], 0), eng.tree, {})
 
     caged = soft = None
     rounds = 0
@@ -757,7 +799,7 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
         # deformation-depth interval over the component of q_obj
         inner = kov & ~far
         hi_m = float(np.max(b[inner, UPPER_S], initial=-np.inf)) if not reach_over else math.inf
-        lo_m = float(np.max(b[k_under, LOWER_S], initial=-np.inf))
+        lo_m = max(float(np.max(b[k_under, LOWER_S], initial=-np.inf)), lo_soft_q if interference is False else -np.inf)
         depth_bounds = [-hi_m, -lo_m]
         if soft is None and caged is not False:
             if hi_m < 0:
@@ -770,10 +812,10 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
         if not (open_caged or open_soft):
             break
         if time.perf_counter() > deadline:
-            stopped = f"time cap of {settings.max_seconds:g} s reached"
+            stopped = f"time cap of grid.max_seconds = {spec.max_seconds:g} s reached"
             break
-        if eng.cells > settings.max_cells:
-            stopped = f"cell cap of {settings.max_cells:,} evaluated cells reached"
+        if eng.cells > spec.max_cells:
+            stopped = f"cell cap of grid.max_cells = {spec.max_cells:,} evaluated cells reached"
             break
         # 4. refine the boundary cells of K⁺ that keep a condition open
         rigid_boundary = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
@@ -794,17 +836,21 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
     # measures from the nominal field on the final cells
     everything = np.ones(g.m, bool)
     esc = g.bottleneck(everything, b[:, NOMINAL_R], sd, far)
-    if not math.isfinite(esc):
-        # no path out through evaluated cells: the certified upper bound (the least penetration an
-        # escape needs is at least its magnitude)
+    if not math.isfinite(esc) and caged is True:
+        # a closed cage: how deep the object must go into the rigid parts to escape
+        esc, lo_pen = eng.penetration(seeds, deadline)
+        esc_bounds = [max(esc_bounds[0], lo_pen), esc_bounds[1]]
+    if esc is not None and not math.isfinite(esc):
         esc = hi_esc if math.isfinite(hi_esc) else None
+    if esc is not None:
+        esc = float(min(max(esc, esc_bounds[0]), esc_bounds[1]))   # a nominal value, within its certified interval
     cap = depth = None
     k_nom = g.reached(kov & (b[:, NOMINAL_R] >= 0), sd)
     if k_nom.any() and not (k_nom & far).any():
         scale = 2 * math.pi / eng.period if eng.period else 2 * math.pi
         cells = g.ids[k_nom]
         cap = float(np.sum(eng.space.volume(t.level[cells])) * scale)
-        depth = float(-np.max(b[k_nom, NOMINAL_S]))
+        depth = float(min(max(-np.max(b[k_nom, NOMINAL_S]), depth_bounds[0]), depth_bounds[1]))
     witness = None
     if escapes:
         path = g.path(k_under, sd, far)
@@ -819,4 +865,58 @@ def check_sparse(scene, settings: SparseSettings = SparseSettings()) -> SparseRe
             undecided.append("caged")
         if soft is None and caged is not False:
             undecided.append("soft_deformation")
-    return result(verdict, caged, soft, esc, cap, depth, esc_bounds, depth_bounds, undecided, rounds, witness)
+    masks = {"over": g.ids[kov], "under": g.ids[k_under], "nominal": g.ids[k_nom]}
+    return Outcome(result(verdict, caged, soft, esc, cap, depth, esc_bounds, depth_bounds, undecided, rounds, witness),
+                   eng.tree, masks)
+
+
+def rasterize(tree: _Tree, shape: tuple[int, ...], level: int, masks: dict) -> tuple[np.ndarray, dict]:
+    """The tree's leaves painted onto the uniform grid of ``shape`` cells whose cells are the cells of
+    ``level`` (the same on every axis: the target resolution): ``fields[6, *shape]`` and the masks
+    (``masks``: cell ids of the tree) as boolean arrays of ``shape``. A grid cell covered by several
+    finer leaves takes the least of their lower bounds and the largest of their nominal and upper
+    bounds (so its lower / upper bound still holds over it), is in ``over`` if any of them is and in
+    ``under`` / ``nominal`` only if all of them are; a leaf coarser than a grid cell gives it its own
+    values. Cells whose leaves were never evaluated are NaN; distant cells (``upper = inf``) get their
+    lower bound as nominal value."""
+    n = tree.n
+    leaves = np.flatnonzero(tree.child[:n] < 0)
+    d = len(shape)
+    size = int(np.prod(shape))
+    rigid = np.full((3, size), np.nan, np.float32)      # lower, nominal, upper: rigid parts
+    soft = np.full((3, size), np.nan, np.float32)       # … rigid ∪ soft parts
+    is_in = {k: np.zeros(n, bool) for k in masks}
+    for k, ids in masks.items():
+        is_in[k][ids] = True
+    over = np.zeros(size, bool)
+    not_all = {k: np.zeros(size, bool) for k in masks if k != "over"}
+    b = tree.bounds[leaves]
+    b = np.where(~tree.evaluated[leaves, None], np.nan, b)
+    for r in (NOMINAL_R, NOMINAL_S):
+        b[:, r] = np.where(np.isinf(b[:, r]), b[:, r - 1], b[:, r])
+    lv = tree.level[leaves].astype(np.int64)
+    code = lv @ (np.int64(64) ** np.arange(d))
+    for c in np.unique(code):
+        sel = code == c
+        l = lv[np.flatnonzero(sel)[0]]
+        idx = tree.index[leaves[sel]]
+        start = np.where(l <= level, idx << np.maximum(level - l, 0), idx >> np.maximum(l - level, 0))
+        span = np.where(l <= level, 1 << np.maximum(level - l, 0), 1)
+        offs = np.stack(np.meshgrid(*[np.arange(k) for k in span], indexing="ij"), -1).reshape(-1, d)
+        cells = np.ravel_multi_index(tuple((start[:, None, :] + offs[None]).reshape(-1, d).T), shape)
+        rep = lambda a: np.repeat(a, len(offs), 0)  # noqa: E731
+        bb = rep(b[sel])
+        for rows, first in ((rigid, LOWER_R), (soft, LOWER_S)):
+            np.fmin.at(rows[0], cells, bb[:, first])
+            np.fmax.at(rows[1], cells, bb[:, first + 1])
+            np.fmax.at(rows[2], cells, bb[:, first + 2])
+        ids = leaves[sel]
+        if "over" in masks:
+            np.logical_or.at(over, cells, rep(is_in["over"][ids]))
+        for k in not_all:
+            np.logical_or.at(not_all[k], cells, rep(~is_in[k][ids]))
+    fields = np.concatenate([rigid, soft]).reshape((6,) + tuple(shape))
+    out = {k: ~v.reshape(shape) for k, v in not_all.items()}
+    if "over" in masks:
+        out["over"] = over.reshape(shape)
+    return fields, out
