@@ -1,0 +1,181 @@
+"""Certified 3D checks of shapes whose rotations matter (docs/engine3d.md): the adjacency of the cells
+of translations x rotation cells against independent constructions, the rotation measures, and scenes
+where the answer is known: an object above a bare palm escapes (docs/oracles.md: nothing above the
+palm is held by upright parts), a rod leaves a box through a hole only by turning its axis into the
+hole's, and the invariances (q vs -q, a symmetry rotation of the object, moving hand and object)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import cagejax
+from cagejax.caging3d import PoseSpace3D, _overlapping
+from cagejax.config import scene_from_dict
+from cagejax.cspace.sparse import _Tree
+from test_caging3d import _box, shell_config      # the tests folder is on sys.path
+
+KINDS = [("directions", False), ("directions", True), ("rotations", False)]
+
+
+def _space(kind, flip, base, levels, t_root=(1, 1, 1), t_levels=2):
+    sp = PoseSpace3D(kind, flip, [0, 0, 0], [1, 1, 1], t_root, t_levels, 0.1, base, levels)
+    return sp, _Tree(sp.tree_space)
+
+
+def _split_rotations(sp, tree, ids):
+    axes = np.zeros((len(ids), 3 + sp.k), bool)
+    axes[:, 3:] = True
+    return tree.split(ids, axes)
+
+
+@pytest.mark.parametrize("kind, flip", KINDS)
+@pytest.mark.parametrize("base, level", [(1, 0), (1, 2), (2, 1)])
+def test_rotation_adjacency_matches_the_cube_gluing(kind, flip, base, level):
+    # uniform level: the engine's probes find exactly the facet neighbours of CubeSurfaceCells, which its
+    # corner-vertex construction (facet_sharing) confirms independently
+    sp, t = _space(kind, flip, base, 3)
+    ids = np.arange(t.n)
+    for _ in range(level):
+        ids = _split_rotations(sp, t, ids)
+    src, dst = sp.neighbours(t, ids)
+    got = {}
+    for a, b in zip(src, dst):
+        if a != b:
+            got.setdefault(int(a), set()).add(int(b))
+    cell = {int(i): tuple(sp.rot_cells(level, t.index[i:i + 1])[0]) for i in ids}
+    back = {c: i for i, c in cell.items()}
+    for i in ids:
+        want = {back[tuple(c)] for c in sp.rot.face_neighbours(level, np.array(cell[i]))} - {int(i)}
+        check = {back[tuple(c)] for c in sp.rot.facet_sharing(level, np.array(cell[i]))} - {int(i)}
+        assert got.get(int(i), set()) == want == check
+
+
+@pytest.mark.parametrize("kind, flip", KINDS)
+def test_adjacency_across_levels_is_exact(kind, flip):
+    # leaves of mixed rotation levels: joined iff some of their finest-level pieces share a facet
+    rng = np.random.default_rng(3)
+    top = 3 if kind == "directions" else 2
+    sp, t = _space(kind, flip, 1, top)
+    for _ in range(top):
+        leaves = np.flatnonzero(t.child[:t.n] < 0)
+        pick = leaves[rng.random(len(leaves)) < 0.5]
+        pick = pick[t.level[pick, 3] < top]
+        if len(pick):
+            _split_rotations(sp, t, pick)
+    leaves = np.flatnonzero(t.child[:t.n] < 0)
+    assert len(np.unique(t.level[leaves, 3])) > 1
+    src, dst = sp.neighbours(t, leaves)
+    got = {(int(a), int(b)) for a, b in zip(src, dst) if a != b}
+    fine = {}
+    for i in leaves:
+        lv = int(t.level[i, 3])
+        c = sp.rot_cells(lv, t.index[i:i + 1])
+        while lv < top:
+            c = sp.rot.children(lv, c).reshape(-1, sp.rot.dim)
+            lv += 1
+        fine.update({tuple(x): int(i) for x in c})
+    want = {(i, fine[tuple(y)]) for x, i in fine.items() for y in sp.rot.face_neighbours(top, np.array(x))
+            if fine[tuple(y)] != i}
+    assert got == want
+
+
+def test_descent_finds_what_the_tree_finds():
+    # the engine's overlap search against the tree's own, on a tree split along random axes
+    rng = np.random.default_rng(1)
+    sp, t = _space("rotations", False, 2, 3, t_root=(2, 3, 2), t_levels=4)
+    for _ in range(3):
+        leaves = np.flatnonzero(t.child[:t.n] < 0)
+        pick = rng.choice(leaves, size=len(leaves) // 8, replace=False)
+        axes = rng.random((len(pick), 6)) < 0.5
+        axes[:, 3:] = axes[:, 3:4]
+        axes &= t.level[pick] < np.array([4] * 3 + [3] * 3)
+        ok = axes.any(1)
+        t.split(pick[ok], axes[ok])
+    leaves = np.flatnonzero(t.child[:t.n] < 0)
+    lo, hi = t.lo[leaves], t.hi[leaves]
+    qlo = lo - rng.integers(0, 2, lo.shape)
+    qlo = np.maximum(qlo, lo // np.array([16] * 3 + [8] * 3) * np.array([16] * 3 + [8] * 3))
+    root = sp.roots(qlo)
+    a = set(zip(*[v.tolist() for v in _overlapping(t, qlo, hi, root)]))
+    b = set(zip(*[v.tolist() for v in t.overlapping(qlo, hi, root)]))
+    assert a == b and len(a) > len(leaves)
+
+
+@pytest.mark.parametrize("kind, flip, total", [("directions", False, 4 * math.pi), ("directions", True, 2 * math.pi),
+                                               ("rotations", False, 1.0)])
+def test_rotation_measures_add_up(kind, flip, total):
+    sp, t = _space(kind, flip, 2, 3)
+    ids = _split_rotations(sp, t, np.arange(t.n))
+    m = sp.rotation_measure(t.level[ids], t.index[ids])
+    assert np.all(m > 0) and m.sum() == pytest.approx(total, rel=1e-6)
+
+
+def test_q_and_minus_q_give_the_same_seed_cells():
+    sp, t = _space("rotations", False, 2, 3)
+    _split_rotations(sp, t, np.arange(t.n))
+    q = np.array([0.3, -0.5, 0.1, 0.8])
+    q /= np.linalg.norm(q)
+    a = sp.containing(t, [0.5, 0.5, 0.5], q)
+    assert len(a) >= 1 and np.array_equal(a, sp.containing(t, [0.5, 0.5, 0.5], -q))
+
+
+# ------------------------------------------------------------------------------------------------
+# scenes
+
+
+def palm_config(shape, params, quat=(1.0, 0.0, 0.0, 0.0), shift=(0.0, 0.0, 0.0)):
+    """A bare palm plate (top face z = 0) and the object 2 cm above it."""
+    return {"object": {"shape": shape, "params": params,
+                       "pose": {"pos": [float(shift[0]), float(shift[1]), 0.02 + shift[2]], "quat": list(quat)}},
+            "hand": {"type": "primitives", "params": {"rigid": [_box(np.add((0, 0, -0.005), shift), (0.05, 0.05, 0.005))],
+                                                      "soft": []}},
+            "grid": {"resolution": [32, 32, 32], "max_seconds": 60}}
+
+
+def rod_config(a, r=0.005, length=0.045, w=0.01):
+    """A rod (solid cylinder) lying along y at the centre of the closed box of tests/test_caging3d.py
+    (inner half-size 0.03) with a square hole of side ``a`` in the wall x = 0.03 … 0.04."""
+    cfg = shell_config(a, w=w)
+    cfg["object"] = {"shape": "solid_cylinder", "params": {"radius": r, "height": length},
+                     "pose": {"pos": [0.0, 0.0, 0.0], "quat": [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]}}
+    cfg["grid"] = {"resolution": [32, 32, 32], "max_seconds": 90}
+    return cfg
+
+
+def _axis(quat):
+    w, x, y, z = quat
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+def test_cuboid_above_a_palm_escapes_and_the_invariances_hold():
+    size = {"size": [0.03, 0.02, 0.01]}
+    base = cagejax.check(scene_from_dict(palm_config("cuboid", size)))
+    assert base.verdict == "not_caged" and base.caged is False and base.interference is False
+    w = base.witness
+    assert w.shape[1] == 7 and w[-1][2] > 0.02            # a chain of free cells, leaving upwards
+    assert base.capture_measure is None and base.stats["capture_measure_unit"] == "m^3*SO(3) fraction"
+    lo, hi = base.interference_clearance_bounds
+    assert lo <= 0.015 <= hi                                # the cuboid's lowest face is 15 mm above the palm
+    # q and -q, a symmetry rotation (half turn about z), the whole scene moved: the same verdict
+    for cfg in (palm_config("cuboid", size, quat=(-1.0, 0.0, 0.0, 0.0)),
+                palm_config("cuboid", size, quat=(0.0, 0.0, 0.0, 1.0)),
+                palm_config("cuboid", size, shift=(0.011, -0.007, 0.003))):
+        res = cagejax.check(scene_from_dict(cfg))
+        assert res.verdict == "not_caged", res.to_json()
+    neg = cagejax.check(scene_from_dict(palm_config("cuboid", size, quat=(-1.0, 0.0, 0.0, 0.0))))
+    assert neg.interference_clearance_bounds == base.interference_clearance_bounds
+
+
+def test_rod_leaves_the_box_only_by_turning():
+    # the rod (45 mm long, 10 mm thick) lies along y; the hole (24 mm square) is narrower than the rod is
+    # long, so no translation at this orientation gets it out; turned along x it slides through
+    res = cagejax.check(scene_from_dict(rod_config(0.024)))
+    assert res.verdict == "not_caged", res.to_json()
+    w = res.witness
+    assert abs(_axis(w[0][3:])[1]) > 0.9                    # starts along y
+    in_hole = [p for p in w if 0.03 <= p[0] <= 0.04]
+    assert in_hole and all(abs(_axis(p[3:])[0]) > 0.7 for p in in_hole)   # crosses the wall along x
+    assert res.stats["capture_measure_unit"] == "m^3*sr" and "S2" in res.stats["pose_space"]
