@@ -18,8 +18,13 @@ cache disabled, nothing jitted yet) measures:
   its ratio to the fused float32 peak: the best compute-bound throughput seen in the run (by the parent
   or by any worker, each of which measures it again right before the kernel, under the same load);
 - **peak memory**: ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` of the worker at its end;
-- **the sparse engine** on the same scene (:func:`sparse_measurements`): warm median and its ratio to the
-  dense check's, verdict, cells and SDF evaluations against a dense grid of the same finest cells.
+- **the sparse engine** (:func:`cagejax.check`) on the same scene (:func:`sparse_measurements`): warm
+  median and its ratio to the dense check's, verdict, cells and SDF evaluations against a dense grid of
+  the same finest cells.
+
+The columns above the sparse ones are those of the **dense engine** that :func:`cagejax.check` used
+before (kept as the slow reference ``tests/dense_reference.py``), with its former default of
+``DENSE_REFINEMENTS`` extra halvings while unknown: the baseline measured in the same run.
 
 The parent process measures the machine's fused float32 throughput (a jitted ``x * a + b``):
 *memory-bound* — one multiply-add per element over 64 MB, in place (a donated buffer: without it the
@@ -33,6 +38,7 @@ called a median. Nothing here asserts on time: targets are printed beside the nu
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import glob
 import json
 import os
@@ -43,6 +49,7 @@ import subprocess
 import sys
 import time
 
+DENSE_REFINEMENTS = 2   # the dense engine's former default grid.max_refinements
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_GLOB = os.path.join(REPO, "configs", "fig[2345]*.yaml")
 MARK = "CHECK2D_RESULT "
@@ -253,12 +260,15 @@ def worker(path: str, resolution: list[int], repeats: int) -> dict:
     jax.devices()
     jnp.zeros(1).block_until_ready()                   # backend start-up, not the check's compilation
 
-    from cagejax.caging import check
+    sys.path.insert(0, os.path.join(REPO, "tests"))
+    from dense_reference import check_dense as check      # the baseline: the dense engine cagejax replaced
     from cagejax.config import load_scene
 
     t0 = time.perf_counter()
     scene = load_scene(path, [f"grid.resolution=[{','.join(map(str, resolution))}]"])
     load_s = time.perf_counter() - t0
+    sparse_scene = scene
+    scene = scene.replace(grid=dataclasses.replace(scene.grid, max_refinements=DENSE_REFINEMENTS))
 
     t0 = time.perf_counter()
     first = check(scene, keep_fields=False)
@@ -283,7 +293,7 @@ def worker(path: str, resolution: list[int], repeats: int) -> dict:
     kern["fraction_of_adjacent_peak"] = kern["gflops"] / peak["peak_gflops"]
 
     cells, evals = last.stats["cells_evaluated"], last.stats["sdf_evaluations"]
-    sparse = sparse_measurements(scene, repeats)
+    sparse = sparse_measurements(sparse_scene, repeats)
     return {
         "config": os.path.splitext(os.path.basename(path))[0], "path": path,
         "verdict": first.verdict, "verdicts": sorted({first.verdict, *(r.verdict for _, r in runs)}),
@@ -307,23 +317,22 @@ def worker(path: str, resolution: list[int], repeats: int) -> dict:
 
 
 def sparse_measurements(scene, repeats: int) -> dict:
-    """The sparse engine (:func:`cagejax.cspace.sparse.check_sparse`) on the same scene: its first call,
+    """The sparse engine (:func:`cagejax.check`, the config's own grid settings) on the same scene: its first call,
     warm median of ``repeats`` calls, verdict, cells and SDF evaluations, and the same counts for a
     dense grid of the sparse run's finest cells over the whole box (``root_shape · 2^max_level`` cells
     per axis, each evaluated once at the coarsest sample spacing: a lower bound on the dense work)."""
     import math
 
     from cagejax.cspace import clearance as cl
-    from cagejax.cspace.sparse import check_sparse
-    from cagejax.caging import prepare
+    from cagejax.caging import check, prepare
 
     t0 = time.perf_counter()
-    first = check_sparse(scene)
+    first = check(scene, keep_fields=False)
     first_s = time.perf_counter() - t0
     warm, last = [], first
     for _ in range(repeats):
         t0 = time.perf_counter()
-        last = check_sparse(scene)
+        last = check(scene, keep_fields=False)
         warm.append(time.perf_counter() - t0)
     st = last.stats
     finest = [r * 2 ** l for r, l in zip(st["root_shape"], st["max_level"])]

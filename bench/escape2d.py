@@ -8,10 +8,11 @@ certain ``not_caged`` needs cells and boundary samples far finer than the shippe
 
 For each width, in this one process and after one warm-up call of each engine (compilation excluded):
 
-- **dense**: :func:`cagejax.check` with ``grid.max_refinements`` = ``--dense-refinements`` (2 reaches
-  the 512×512×64 grid that decides 51 mm; at 50 mm it gives up there, ``unknown``: the next level
-  would exceed ``grid.max_cells``, so its time is the time to give up);
-- **sparse**: :func:`cagejax.cspace.sparse.check_sparse` with the config's grid and default settings.
+- **dense**: the dense engine cagejax used before (kept as the reference ``tests/dense_reference.py``)
+  with ``grid.max_refinements`` = ``--dense-refinements`` (2 reaches the 512×512×64 grid that decides
+  51 mm; at 50 mm it gives up there, ``unknown``: the next level would exceed 2^24 cells, so its time
+  is the time to give up);
+- **sparse**: :func:`cagejax.check` with the config's grid and default settings.
 
 Printed per engine: the verdict, cells evaluated, point-SDF evaluations, the median wall time of
 ``--repeats`` warm runs (and min/max), and the dense/sparse ratios of each, all measured in the same
@@ -48,9 +49,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--json", default=None, help="write the figures to this file")
     args = ap.parse_args(argv)
 
+    import sys
+    sys.path.insert(0, os.path.join(REPO, "tests"))
+    from dense_reference import check_dense
+
     from cagejax import check
     from cagejax.config import load_scene
-    from cagejax.cspace.sparse import check_sparse
 
     out = {}
     for w in args.widths:
@@ -58,8 +62,8 @@ def main(argv=None) -> dict:
         dense_scene = scene.replace(grid=scene.grid.__class__(**{**scene.grid.__dict__,
                                                                  "max_refinements": args.dense_refinements}))
         rows = {}
-        for name, fn in (("dense", lambda: check(dense_scene, keep_fields=False)),
-                         ("sparse", lambda: check_sparse(scene))):
+        for name, fn in (("dense", lambda: check_dense(dense_scene, keep_fields=False)),
+                         ("sparse", lambda: check(scene, keep_fields=False))):
             res, times = _run(fn, args.repeats)
             rows[name] = {"verdict": res.verdict, "cells": int(res.stats["cells_evaluated"]),
                           "sdf_evaluations": int(res.stats["sdf_evaluations"]),
