@@ -100,11 +100,18 @@ class Scene:
         return dataclasses.replace(self, **kw)
 
 
+FIELD_ROWS = {"lower": _sparse.LOWER_R, "nominal": _sparse.NOMINAL_R, "upper": _sparse.UPPER_R,
+              "lower_soft": _sparse.LOWER_S, "nominal_soft": _sparse.NOMINAL_S, "upper_soft": _sparse.UPPER_S}
+
+
 @dataclasses.dataclass(frozen=True)
 class CSpace:
-    """The finest C-space fields of a check, for plots: ``fields[6, *grid.shape]`` (lower, nominal,
-    upper clearance for rigid, then rigid+soft parts), the nominal fill from ``q_obj`` and the
-    certified component masks. ``grid`` and ``q_obj`` are in the hand frame (object configurations
+    """The C-space of a check on its target grid, for plots and witnesses: the final sparse cells
+    painted onto it (:func:`cagejax.cspace.sparse.rasterize`): ``fields[6, *grid.shape]`` (lower,
+    nominal, upper clearance for rigid, then rigid+soft parts, in the rows :data:`FIELD_ROWS`,
+    read by name with :meth:`row`; NaN where the engine never evaluated a cell: beyond the first
+    blocked cells around the component of ``q_obj``), the nominal fill from ``q_obj`` and the
+    certified component masks (``K⁺``, ``K⁻``). ``grid`` and ``q_obj`` are in the hand frame (object configurations
     ``[x, y(, θ)]`` relative to the hand; m, m, rad); ``hand_pose`` (the scene's, ``[x, y, φ]``)
     maps them to the world (:meth:`to_world`)."""
     grid: Grid
@@ -114,6 +121,12 @@ class CSpace:
     component_under: np.ndarray
     q_obj: np.ndarray
     hand_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def row(self, name: str) -> np.ndarray:
+        """One field by name: ``lower``, ``nominal``, ``upper`` (clearance to the rigid parts, m) or
+        ``lower_soft``, ``nominal_soft``, ``upper_soft`` (to rigid ∪ soft parts); NaN where no cell
+        was evaluated."""
+        return self.fields[FIELD_ROWS[name]]
 
     def to_world(self, configs: np.ndarray) -> np.ndarray:
         """Hand-frame object configurations ``[..., d]`` (``d = 2``: x, y; ``d = 3``: x, y, θ) in the
@@ -128,7 +141,7 @@ class CSpace:
         penetration of the rigid parts an escape needs. ``(None, None)`` if the fill never reaches the
         ring."""
         g = self.grid
-        cells, value = widest_path(self.fields[1], self.fill, g.cells_containing(self.q_obj), g.outer_ring(),
+        cells, value = widest_path(self.row("nominal"), self.fill, g.cells_containing(self.q_obj), g.outer_ring(),
                                    g.periodic)
         if cells is None:
             return None, None
@@ -571,7 +584,8 @@ def _finish(scene: Scene, prep: _Prepared, b: int, batch: int, keep_fields: bool
             local = _local_pose_tolerance(prep.geom, target, q, b, masks["over"])
             tol = tuple(max(x, y) for x, y in zip(tol, local))
         if keep_fields:
-            nominal = np.where(np.isnan(fields[1]), -np.inf, fields[1]).astype(np.float32)
+            nominal = fields[_sparse.NOMINAL_R]
+            nominal = np.where(np.isnan(nominal), -np.inf, nominal).astype(np.float32)
             seed = target.cells_containing(q)
             seed_value = np.maximum(nominal, 0.0) if res.interference is False else nominal
             start = np.where(seed, seed_value, np.where(masks["under"], 0.0, -np.inf))

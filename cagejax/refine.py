@@ -275,7 +275,7 @@ def bottleneck_cell(cs) -> np.ndarray | None:
     a path from ``q_obj`` to the ring whose smallest clearance is ``v`` (the first such cell in C order;
     the path's own search is the fallback)."""
     g = cs.grid
-    c = np.asarray(cs.fields[1])
+    c = np.asarray(cs.row("nominal"))
     outer = g.outer_ring()
     v = float(np.max(np.where(outer, cs.fill, -np.inf)))
     if not np.isfinite(v):
@@ -305,7 +305,7 @@ def witnesses(scene: Scene, result: CageResult, sample_spacing: float | None = N
     q_b, has_b = (q_obj, False) if cell is None else (_config3(g.centres(cell)), True)
     comp = cs.fill >= 0
     if comp.any():
-        soft = np.where(comp, cs.fields[4], -np.inf)
+        soft = np.where(comp, cs.row("nominal_soft"), -np.inf)
         i = np.unravel_index(int(np.argmax(soft)), soft.shape)
         q_d, has_d = _config3(g.centres(np.array(i))), True
     else:
