@@ -7,8 +7,8 @@ Keys (docs/contracts.md)::
     expect: grasp                         # optional: the documented verdict (tests check it)
     object: {shape: cross, params: {size: 0.04, thickness: 0.012}, pose: [x, y, theta]}
     hand:   {type: parallel_gripper, params: {width: 0.05, ...}, pose: [x, y, phi]}
-    grid:   {resolution: [nx, ny, ntheta], coarse_levels: 2, max_refinements: 2,
-             sample_spacing: null, max_cells: 16777216}
+    grid:   {resolution: [nx, ny, ntheta], coarse_levels: 2, max_refinements: 6,
+             sample_spacing: null, tolerance: 1e-4, max_cells: 2097152, max_seconds: 60}
     sweep:  {width: {start: 0.04, stop: 0.06, num: 21}, pad_thickness: [0.004, 0.006]}   # optional
 
 A 3D object (``object.shape`` in :data:`cagejax.shapes3d.SHAPES_3D`; only the sphere can be checked so
@@ -76,7 +76,7 @@ MIN_SPACING_RADII = 2 * math.pi / 1e6
 _TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "refine"}
 _OBJECT = {"shape", "params", "pose"}
 _HAND = {"type", "params", "pose"}
-_GRID = {"resolution", "coarse_levels", "max_refinements", "sample_spacing", "max_cells"}
+_GRID = {"resolution", "coarse_levels", "max_refinements", "sample_spacing", "max_cells", "tolerance", "max_seconds"}
 
 
 def read(path: str) -> dict:
@@ -159,6 +159,24 @@ def _mapping(source, key, value, allowed_keys):
     return value
 
 
+def _caps(source: str, g: dict, d) -> dict:
+    """``grid.tolerance`` (m) and ``grid.max_seconds`` (s) of a grid mapping ``g`` (defaults from the
+    spec ``d``): positive, finite numbers."""
+    out = {}
+    for k in ("tolerance", "max_seconds"):
+        v = g.get(k, getattr(d, k))
+        if isinstance(v, str):           # YAML 1.1 reads 1e-4 (no dot) as a string
+            try:
+                v = float(v)
+            except ValueError:
+                pass
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
+            raise ConfigError(source, f"grid.{k}", v, "must be a positive, finite number"
+                              + (" (m)" if k == "tolerance" else " (s)"))
+        out[k] = float(v)
+    return out
+
+
 def _int(source, key, value, minimum):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(source, key, value, f"must be an integer >= {minimum}")
@@ -187,6 +205,7 @@ def _grid(source, g: dict) -> GridSpec:
         max_refinements=_int(source, "grid.max_refinements", g.get("max_refinements", d.max_refinements), 0),
         sample_spacing=None if spacing is None else float(spacing),
         max_cells=_int(source, "grid.max_cells", g.get("max_cells", d.max_cells), 1024),
+        **_caps(source, g, d),
     )
 
 
@@ -344,13 +363,7 @@ def _grid_3d(source, g: dict):
             isinstance(n, int) and not isinstance(n, bool) and n >= 4 * f and n % f == 0 for n in res)):
         raise ConfigError(source, "grid.resolution", res,
                           f"must be [nx, ny, nz]: multiples of 2^coarse_levels = {f} and >= {4 * f}")
-    out = {}
-    for k in ("tolerance", "max_seconds"):
-        v = g.get(k, getattr(d, k))
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
-            raise ConfigError(source, f"grid.{k}", v, "must be a positive, finite number"
-                              + (" (m)" if k == "tolerance" else " (s)"))
-        out[k] = float(v)
+    out = _caps(source, g, d)
     return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
                       max_refinements=_int(source, "grid.max_refinements",
                                            g.get("max_refinements", d.max_refinements), 0),
@@ -364,9 +377,9 @@ def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
     from .caging3d import SUPPORTED_SHAPES, Scene3D, box_contains
     for k in data:
         if k not in _TOP_3D:
-            why = "the optax refinement works on 2D scenes only" if k == "refine" else "not available"
+            why = " (the optax refinement works on 2D scenes only)" if k == "refine" else ""
             raise ConfigError(source, k, data[k],
-                              f"{why} for a 3D object yet; allowed: {', '.join(sorted(_TOP_3D))}")
+                              f"not available for a 3D object yet{why}; allowed: {', '.join(sorted(_TOP_3D))}")
     shape_name = obj.get("shape")
     if shape_name not in SUPPORTED_SHAPES:
         raise ConfigError(source, "object.shape", shape_name, "certified 3D checks currently support the sphere only "
