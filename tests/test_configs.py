@@ -1,4 +1,4 @@
-"""Every shipped config checks to its documented verdict, and every registered shape and hand
+"""Every shipped 2D config checks to its documented verdict, and every registered shape and hand
 family is exercised (jit, finite values, consistent geometry)."""
 
 import glob
@@ -7,6 +7,7 @@ import os
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import yaml
 
 import cagejax
 from cagejax.config import load_scene
@@ -14,7 +15,8 @@ from cagejax.hands import HANDS
 from cagejax.shapes import SHAPES
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CONFIGS = sorted(glob.glob(os.path.join(ROOT, "configs", "*.yaml")))
+CONFIGS = sorted(p for p in glob.glob(os.path.join(ROOT, "configs", "*.yaml"))
+                 if yaml.safe_load(open(p))["object"]["shape"] in SHAPES)     # 2D; 3D: test_configs3d.py
 PAPER_2D = ["fig2_triangle_disc_robots", "fig3a_ellipse_disc_robots", "fig3b_rectangle_disc_robots",
             "fig4_cross_parallel_gripper", "fig5a_triangle_parallel_gripper", "fig5b_rectangle_parallel_gripper",
             "fig5c_H_parallel_gripper", "fig5d_L_parallel_gripper", "fig5e_T_parallel_gripper",
