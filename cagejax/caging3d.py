@@ -94,6 +94,7 @@ def _within(value, bounds):
 
 SUPPORTED_SHAPES = tuple(SHAPES_3D)      # every 3D shape of the library has a certified check
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
+MAX_SAMPLES = 1 << 17     # object samples per evaluation at the finest spacing step (cost and memory cap)
 CAPTURE_UNITS = {"translations": "m^3", "directions": "m^3*sr", "rotations": "m^3*SO(3) fraction"}
 
 
@@ -106,8 +107,9 @@ class GridSpec3D:
     30° cells for directions, 71° for rotations); ``rotation_levels``: how many times a rotation cell
     may be split (None: 6 for directions, 5 for rotations). ``sample_spacing`` (m): the boundary
     sample spacing of root cells (None: the mean root cell width), halved up to ``spacing_steps``
-    times. ``tolerance`` (m): a condition whose certified interval around its threshold is narrower
-    stops being refined (``unknown``). ``max_cells``: evaluated cells; ``max_seconds``: wall time of
+    times (fewer where the samples would exceed :data:`MAX_SAMPLES`). ``tolerance`` (m): a
+    condition whose certified interval around its threshold is narrower stops being refined
+    (``unknown``). ``max_cells``: evaluated cells; ``max_seconds``: wall time of
     the refinement (both caps give ``unknown`` with the reason)."""
     resolution: tuple[int, int, int] = (64, 64, 64)
     coarse_levels: int = 2
@@ -509,6 +511,13 @@ class _Engine:
         self.skeleton_only = kind == "translations" and shape.skeleton() is not None
         self.geoms = {}
         self.geom0 = self.geom(0)
+        # the finest spacing step: at most spacing_steps, and no more samples than MAX_SAMPLES (boundary
+        # samples grow about 4x per halving, skeleton points 2x)
+        grow = 2 if self.geom0.skeleton else 4
+        self.step_cap = 0
+        while self.step_cap < spec.spacing_steps and self.geom0.sample_error > 0 \
+                and self.geom0.sample_count * grow ** (self.step_cap + 1) <= MAX_SAMPLES:
+            self.step_cap += 1
         self.bbox = np.asarray(self.geom0.bbox_all, np.float64)
         self.src = np.zeros(0, np.int64)
         self.dst = np.zeros(0, np.int64)
@@ -577,7 +586,7 @@ class _Engine:
         _, alpha = sp.rotation(lv, t.index[ids])
         rot = 2 * sp.radius * np.sin(0.5 * np.minimum(alpha, math.pi))
         err = self.sample_error(t.step[ids])
-        capped = (t.step[ids] >= self.spec.spacing_steps) | (err <= 0)
+        capped = (t.step[ids] >= self.step_cap) | (err <= 0)
         can_r = (lv[:, 3] < sp.r_max) if sp.k else np.zeros(len(ids), bool)
         terms = np.stack([np.where(below.any(1), trans, -np.inf), np.where(can_r, rot, -np.inf),
                           np.where(capped, -np.inf, err)], 1)
@@ -725,10 +734,9 @@ def check3d(scene: Scene3D) -> CageResult3D:
         eng.sdf += _cl3.sdf_evaluations_per_config(geom)
         lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
         interference = True if hi_q < 0 else (False if lo_q > 0 else None)
-        if interference is not None or hi_q - lo_q < tol or geom.sample_error <= 0 \
-                or step + 2 > spec.spacing_steps + 2:
+        if interference is not None or hi_q - lo_q < tol or geom.sample_error <= 0 or step >= eng.step_cap:
             break
-        step += 2
+        step = min(step + 2, eng.step_cap)
     lo_soft_q = float(b[LOWER_S, 0])         # c'(q_obj) >= this: q_obj's own lower bound on max c'
     interference_bounds = [lo_q, hi_q]
     timings["interference_s"] = time.perf_counter() - t_start

@@ -88,7 +88,7 @@ from ..geometry.parts3d import REFERENCE_POINTS, Parts3D
 from ..poses import motion_bound, quat_normalize, quat_to_matrix
 from .clearance import ROUNDING_OPS, rounding_allowance
 
-CHUNKS = (256, 2048)     # configurations per jitted evaluation: two compiled shapes per scene structure
+CHUNKS = (16, 256, 2048)  # configurations per jitted evaluation: few compiled shapes per scene structure
 N_RAW = 6                # obj, out, in for rigid parts, then for rigid ∪ soft parts
 ROUNDING_OPS_3D = 96     # rounded operations on the longest chain of a 3D bound (rounding_allowance_3d)
 _BLOCK = 16              # samples per scan step
@@ -321,7 +321,7 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
     quat = np.asarray(quat, np.float64).reshape(-1, 4)
     n = len(pos)
     _check_limit(geom, pos, 0.0 if cells is None else cells[0])
-    chunk = CHUNKS[0] if n <= CHUNKS[0] else CHUNKS[1]
+    chunk = next((c for c in CHUNKS if n <= c), CHUNKS[-1])
     extra = _bound_args(geom, *cells, n=n) if cells is not None and n else None
     samples = jnp.asarray(geom.samples)
     pending = []
