@@ -1,0 +1,101 @@
+"""The spatial paper scenarios (configs/fig9_* … configs/fig15_*): every one loads and validates, its
+object pose is certainly free of the rigid parts with the soft parts certainly squeezed there (a
+certified point check), and where the certified 3D check supports its shape and answers within a few
+seconds, that check gives the config's documented verdict.
+
+The point check is the certified bound of :mod:`cagejax.cspace.clearance3d` at a single pose (a cell of
+zero size): ``lower > 0`` for the rigid parts proves the object clear of them, ``upper < 0`` for rigid ∪
+soft proves it inside some part, and with the rigid parts clear that part is soft.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+import cagejax
+from cagejax.config import load_scene
+from cagejax.cspace import clearance3d
+from cagejax.cspace.sparse import LOWER_R, UPPER_S
+from cagejax.shapes3d import SHAPES_3D
+from cagejax.sweep import parse_sweep
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONFIGS_3D = sorted(p for p in glob.glob(os.path.join(ROOT, "configs", "fig*.yaml"))
+                    if yaml.safe_load(open(p))["object"]["shape"] in SHAPES_3D)
+
+# The paper's spatial scenarios (Figs. 9-11 finger hands, 13-15 U grippers), one config each.
+PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_cylinder_finger_hand",
+            "fig11_dumbbell_finger_hand", "fig11_solid_cylinder_finger_hand", "fig11_ellipsoid_finger_hand",
+            "fig13_dumbbell_u_gripper", "fig14_solid_cylinder_u_gripper", "fig15_torus_u_gripper",
+            "fig15_hollow_cylinder_u_gripper", "fig15_cup_u_gripper", "fig15_sphere_u_gripper",
+            "fig15_cuboid_u_gripper", "fig15_bulb_u_gripper"]
+
+# Configs whose full certified check is run here: those measured (bench/check3d.py, bench/README.md) to
+# give a certain verdict within a few seconds at the config's own resolution. The others (the shapes
+# whose rotations matter) were still `unknown` at the check's 60 s cap on the development machine: the
+# benchmark runs them, the suite does not.
+FAST_CHECK = {"fig15_sphere_u_gripper"}
+
+POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): covering error 0.75 mm
+
+
+def _name(path):
+    return os.path.splitext(os.path.basename(path))[0]
+
+
+def _raw(path):
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
+def test_every_spatial_paper_scenario_has_a_config():
+    assert sorted(PAPER_3D) == sorted(_name(p) for p in CONFIGS_3D)
+
+
+SWEPT = {"finger_hand": ("theta1", "theta2"), "u_gripper": ("width",)}
+
+
+@pytest.mark.parametrize("path", CONFIGS_3D, ids=_name)
+def test_config_loads_and_validates(path):
+    data = _raw(path)
+    assert data.get("expect") == "grasp", "every spatial paper scenario shows a caging-based grasp"
+    assert isinstance(data.get("description"), str) and len(data["description"]) > 80
+    assert data.get("name") == _name(path)
+    scene = load_scene(path)
+    assert scene.expect == "grasp"
+    hand = scene.hand
+    spec = parse_sweep(data["sweep"], hand)
+    assert spec.names == SWEPT[data["hand"]["type"]]
+    for name, values in zip(spec.names, spec.values):
+        nominal = data["hand"]["params"][name]
+        assert min(values) < nominal < max(values), f"the sweep of {name} runs through the config's own value"
+
+
+@pytest.mark.parametrize("path", CONFIGS_3D, ids=_name)
+def test_object_pose_is_free_and_squeezed(path):
+    """Certified at the pose itself: clear of every rigid part, inside the soft parts."""
+    scene = load_scene(path)
+    shape, hand, pose = scene.shape, scene.hand, scene.pose
+    geom = clearance3d.geometry(shape, hand.rigid_parts(), hand.soft_parts(), POINT_SPACING)
+    b = clearance3d.evaluate(geom, np.asarray(pose[:3])[None], np.asarray(pose[3:])[None],
+                             cells=(np.zeros(3), 0.0))[:, 0]
+    assert b[LOWER_R] > 0, f"object pose not certainly clear of the rigid parts: lower bound {b[LOWER_R]:.3g} m"
+    assert b[UPPER_S] < 0, f"soft parts not certainly squeezed at the object pose: upper bound {b[UPPER_S]:.3g} m"
+
+
+@pytest.mark.parametrize("path", CONFIGS_3D, ids=_name)
+def test_certified_check_gives_the_documented_verdict(path):
+    if _name(path) not in FAST_CHECK:
+        pytest.skip("its certified check was still unknown at the 60 s cap (bench/README.md, check3d.py); "
+                    "bench/check3d.py runs it")
+    scene = load_scene(path)
+    res = cagejax.check(scene)
+    assert res.verdict == scene.expect
+    assert res.grasp is True and res.caged is True and res.soft_deformation is True
+    assert res.interference is False
+    assert res.escape_clearance < 0 and res.deformation_depth > 0
