@@ -63,6 +63,22 @@ def test_fig15_opened_is_not_caged_and_falls_out():
     assert conf["cage_agreement"] == 1.0 and conf["not_caged_escaped"] == 1
 
 
+def test_solid_cylinder_in_the_four_finger_u_gripper_holds_under_its_weight():
+    """A non-sphere scene from the example shapes: the solid cylinder (20 mm radius, 50 mm tall, an
+    N-gon prism in the model) upright in a four-finger U gripper whose stems and side fingers stand
+    25.5 mm from its axis (1.5 mm of rigid clearance, into 3 mm of foam): held under its weight along
+    all six axes, with rotations measured up to its symmetry (turns about its axis do not count)."""
+    from examples3d import SHAPES
+    hand = HANDS_3D["u_gripper"].from_params({"fingers": 4, "width": 0.051, "finger_length": 0.062,
+                                               "u_span": 0.02, "prong_length": 0.02, "link_radius": 0.004,
+                                               "soft_radius": 0.007, "side_offset": 0.0255})
+    cyl = SHAPES_3D["solid_cylinder"].from_params(SHAPES["solid_cylinder"])
+    scene = Scene3D(shape=cyl, pose=(0.0, 0.0, -0.031, 1.0, 0.0, 0.0, 0.0), hand=hand, name="cylinder_u4")
+    rows = verify([scene], VerifySpec(backend="mujoco", tests=("drop",)))
+    assert [r["status"] for r in rows] == ["held"] * 6, rows
+    assert all(r["max_displacement"] < 1e-3 and r["max_rotation"] < math.radians(1) for r in rows), rows
+
+
 def _box_cage(soft=0.004):
     """A closed cubic box (inner half-size 30 mm, 4 mm plates) with a soft floor: boxes only, the pairs
     MJX compiles fastest (sphere-box)."""
