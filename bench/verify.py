@@ -4,11 +4,20 @@ time on a first run (empty persistent cache) against a second run (cache filled)
 ``verify()`` call of a fresh process minus a second, warm one.
 
     python bench/verify.py [--repeats 3] [--seconds 0.3] [--json out.json]
+    python bench/verify.py --case 3d [--batch 64 256] [--repeats 3] [--seconds 0.3] [--json out.json]
 
-Workload: fig4 cross in the parallel gripper, 32 widths from 36 to 62 mm × drop in 8 directions =
+2D workload: fig4 cross in the parallel gripper, 32 widths from 36 to 62 mm × drop in 8 directions =
 256 environments (one MJX chunk), close 0.3 s + settle 0.1 s + ``--seconds`` of drop (no recovery
 phase after it). Both backends are named explicitly (``verify.backend: auto`` would pick one). Every figure
 is a median over ``--repeats`` warm runs. Never a timed assertion.
+
+3D workload (``--case 3d``): a ring (torus, tube 18 mm on a 16 mm centre circle) lying flat in the
+four-finger U gripper (the fig. 15 ring scene), 16 widths from 60 to 62 mm × the shake of the hand base
+(which moves the mocap base: the 3D protocol's inputs all change every step) along ``batch / 16``
+random directions = ``batch`` environments in one chunk of that size, close 0.3 s + settle 0.1 s +
+``--seconds`` of shake, no recovery. Env-steps/s of classic MuJoCo (2 threads) and MJX at each batch,
+MJX's compile (its first call minus a warm one, in this process: the persistent cache may hold it)
+and the pass/fail agreement.
 """
 
 from __future__ import annotations
@@ -51,12 +60,83 @@ def workload(seconds: float):
     return scenes, VerifySpec(tests=("drop",), drop_time=seconds, recovery_time=0.0, recovery_periods=0.0)
 
 
+def workload_3d(batch: int, seconds: float):
+    """The 3D workload (module docstring): ``(scenes, spec)`` of ``batch`` environments."""
+    import numpy as np
+    from cagejax.caging3d import Scene3D
+    from cagejax.hands3d import HANDS_3D
+    from cagejax.shapes3d import SHAPES_3D
+    from cagejax.sim import VerifySpec
+    ring = SHAPES_3D["torus"].from_params({"major_radius": 0.016, "minor_radius": 0.009})
+    base = {"fingers": 4, "finger_length": 0.04, "u_span": 0.04, "prong_length": 0.025, "link_radius": 0.004,
+            "soft_radius": 0.007, "side_offset": 0.0305}
+    scenes = [Scene3D(shape=ring, pose=(0.0, 0.0, -0.0255, 1.0, 0.0, 0.0, 0.0),
+                      hand=HANDS_3D["u_gripper"].from_params({**base, "width": float(w)}), name="ring_u_gripper")
+              for w in np.linspace(0.060, 0.062, 16)]
+    spec = VerifySpec(tests=("shake",), shake_directions=batch // 16, shake_time=seconds, recovery_time=0.0,
+                      recovery_periods=0.0, chunk_size=batch)
+    return scenes, spec
+
+
+def _rate(scenes, spec, backend):
+    from cagejax.sim import verify
+    steps, secs = [0], [0.0]
+
+    def on_chunk(done, total, env_steps, seconds):
+        steps[0] += env_steps
+        secs[0] += seconds
+    t = time.perf_counter()
+    rows = verify(scenes, spec.replace(backend=backend, threads=2), on_chunk)
+    return steps[0], secs[0], time.perf_counter() - t, rows
+
+
+def main_3d(args) -> None:
+    from cagejax.cli import enable_compilation_cache
+    enable_compilation_cache()
+    from cagejax.sim import agreement
+    result = {"case": "3d", "threads": 2, "batches": {}}
+    for batch in args.batch:
+        scenes, spec = workload_3d(batch, args.seconds)
+        first = {}
+        for backend in ("mujoco", "mjx"):
+            t = time.perf_counter()
+            _rate(scenes, spec, backend)
+            first[backend] = time.perf_counter() - t
+        rates, rows = {"mjx": [], "mujoco": []}, {}
+        warm = {"mjx": [], "mujoco": []}
+        for _ in range(args.repeats):
+            for backend in ("mujoco", "mjx"):
+                steps, secs, wall, rows[backend] = _rate(scenes, spec, backend)
+                rates[backend].append(steps / secs)
+                warm[backend].append(wall)
+                print(f"batch {batch} {backend:6s} {steps} env-steps in {secs:.2f} s simulate ({wall:.2f} s wall): "
+                      f"{steps / secs:,.0f} env-steps/s", flush=True)
+        med = {k: statistics.median(v) for k, v in rates.items()}
+        agree = agreement(rows["mujoco"], rows["mjx"])
+        entry = {"envs": len(rows["mjx"]), "env_steps_per_s": med, "ratio_mjx_over_mujoco": med["mjx"] / med["mujoco"],
+                 "mjx_first_call_minus_warm_s": first["mjx"] - statistics.median(warm["mjx"]),
+                 "agreement": agree, "held": {k: sum(r["passed"] for r in v) for k, v in rows.items()}}
+        result["batches"][batch] = entry
+        print(f"batch {batch}: median env-steps/s MJX {med['mjx']:,.0f}, classic {med['mujoco']:,.0f}, ratio "
+              f"{entry['ratio_mjx_over_mujoco']:.3f}; MJX first call minus warm {entry['mjx_first_call_minus_warm_s']:.1f} s; "
+              f"pass/fail agreement {agree['environments']:.3f}; held {entry['held']}", flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--case", choices=("2d", "3d"), default="2d")
+    ap.add_argument("--batch", type=int, nargs="+", default=[64, 256], help="3D: environments per run (multiples of 16)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=0.3)
     ap.add_argument("--json")
     args = ap.parse_args()
+    if args.case == "3d":
+        if any(b % 16 or b < 16 or b > 256 for b in args.batch):
+            ap.error("--batch: multiples of 16 from 16 to 256")
+        return main_3d(args)
     here = os.path.abspath(__file__)
 
     # compile: first run (empty cache dir) vs second run (same dir), each a fresh process
