@@ -1,12 +1,12 @@
 name: fig11_solid_cylinder_finger_hand
 description: >
-  A solid cylinder 58 mm across and 30 mm tall on the palm of the three-finger hand (links 45, 45 and
-  35 mm with a 20 x 20 mm section, foam cylinders 16 mm in radius, bases on a 40 mm circle), 1.5 mm
-  above it. The first links stand 1 mm from its side and 5 mm into their foam on three sides, so it
-  squeezes foam wherever it moves; the curled fingers (theta1 = 1.25, theta2 = 0.85 rad) close over its
-  top, which can rise 1.5 mm before it meets them. It is wider (58 mm) than the gaps between the first
-  links (49 mm), so it cannot slide out between the fingers. The sweep runs from straight fingers (not
-  caged: it lifts out) through grasps to fingers curled down into it (interference).
+  A solid cylinder 58 mm across and 30 mm tall on the palm of the three-finger hand (links 45, 45 and 35
+  mm with a 20 x 20 mm section, foam cylinders 16 mm in radius, bases on a 40 mm circle), 1.5 mm above
+  it. The first links stand 1 mm from its side and 5 mm into their foam on three sides, so it squeezes
+  foam wherever it moves; the curled fingers (theta1 = 1.25, theta2 = 0.85 rad) close over its top,
+  which can rise 1.5 mm before it meets them. It is wider (58 mm) than the gaps between the first links
+  (49 mm), so it cannot slide out between the fingers. The sweep runs from half-open fingers (theta1 =
+  0.5, theta2 = 0) through this grasp to fingers curled down into the cylinder (interference).
 expect: grasp
 object:
   shape: solid_cylinder

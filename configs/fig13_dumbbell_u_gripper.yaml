@@ -3,12 +3,12 @@ description: >
   A dumbbell (two balls 24 mm across whose centres are 38 mm apart on a bar 10 mm thick) hooked by the
   two-finger U gripper (4 mm steel rods with 3 mm of foam, fingers 6 cm long). The two horizontal U's
   face each other and leave between their prongs a slot 13 mm wide (along y) and 52 mm long (along x),
-  its two ends closed except for 4 mm between the prong tips. The bar hangs vertically through the
-  slot, one ball above the U's and one below: neither ball (24 mm) passes the slot, and the bar
-  (10 mm) cannot leave it sideways through the 4 mm tip gaps, so the dumbbell is linked to the hand.
-  In the slot the bar is 1.5 mm from the prongs and 1.5 mm into their foam on both sides, so it
-  squeezes foam wherever it slides, tilts or turns. The width sweep runs from interference (prong tips
-  into the bar) through grasps to widths where the tip gaps let the bar out.
+  its two ends closed except for 4 mm between the prong tips. The bar hangs vertically through the slot,
+  one ball above the U's and one below: neither ball (24 mm) passes the slot, and the bar (10 mm) cannot
+  leave it sideways through the 4 mm tip gaps, so the dumbbell is linked to the hand. In the slot the
+  bar is 1.5 mm from the prongs and 1.5 mm into their foam on both sides, so it squeezes foam wherever
+  it slides, tilts or turns. The width sweep runs from a slot closed but for 0.5 mm between the prong
+  tips, through this grasp, to tip gaps of 20 mm, wide enough to let the bar out.
 expect: grasp
 object:
   shape: dumbbell

@@ -1,13 +1,12 @@
 name: fig14_solid_cylinder_u_gripper
 description: >
-  A solid cylinder 5 cm across and 4.5 cm tall, standing upright, held by the four-finger U gripper
-  (4 mm steel rods with 3 mm of foam, fingers 6 cm long): the two stems and the two straight side
-  fingers stand 30.5 mm from its axis, so it is free of the rods by 1.5 mm but squeezes their foam on
-  four sides wherever it moves or turns; the two horizontal U's close the bottom 1.5 mm below its base
-  and the palm the top. The rods leave no gap it can pass: between a stem and a side finger 35 mm,
-  under the smallest width of the cylinder (4.5 cm). The width sweep runs from interference (stems
-  closer than radius + rod radius) through grasps to widths where the stems' foam no longer reaches it
-  and then where it slips out between the rods.
+  A solid cylinder 5 cm across and 4.5 cm tall, standing upright, held by the four-finger U gripper (4
+  mm steel rods with 3 mm of foam, fingers 6 cm long): the two stems and the two straight side fingers
+  stand 30.5 mm from its axis, so it is free of the rods by 1.5 mm but squeezes their foam on four sides
+  wherever it moves or turns; the two horizontal U's close the bottom 1.5 mm below its base and the palm
+  the top. The rods leave no gap it can pass: between a stem and a side finger 35 mm, under the smallest
+  width of the cylinder (4.5 cm). The width sweep runs from interference (stems 28 mm from its axis)
+  through this grasp to stems 48 mm off, where only the side fingers still touch it.
 expect: grasp
 object:
   shape: solid_cylinder

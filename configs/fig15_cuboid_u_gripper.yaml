@@ -6,7 +6,8 @@ description: >
   squeezes foam wherever it moves; turning it about the vertical drives its edges (31.8 mm from the
   centre) into the rods. The horizontal U's close the bottom 1.5 mm under it, the palm the top, and the
   gaps between the rods (31 mm) are narrower than any width of the box. The width sweep runs from
-  interference through grasps to widths where the box rattles free of the foam and then slips out.
+  interference (stems 25 mm from its centre) through this grasp to stems 40 mm off, where only the side
+  fingers still touch it.
 expect: grasp
 object:
   shape: cuboid

@@ -2,11 +2,12 @@ name: fig15_cup_u_gripper
 description: >
   A cup 5 cm across and 4.5 cm tall (2.5 mm wall, 3 mm bottom), standing upright with its opening
   towards the palm, held by the four-finger U gripper (4 mm steel rods with 3 mm of foam, fingers 6 cm
-  long). The stems and the straight side fingers stand 30.5 mm from its axis: 1.5 mm of rigid
-  clearance and 1.5 mm into their foam on four sides, so it squeezes foam wherever it moves or turns;
-  the horizontal U's close the bottom 1.5 mm under its base and the palm the top (nothing enters the
-  cup), and the gaps between the rods (35 mm) are narrower than the cup's smallest width. The width
-  sweep runs from interference through grasps to widths where it rattles free and then slips out.
+  long). The stems and the straight side fingers stand 30.5 mm from its axis: 1.5 mm of rigid clearance
+  and 1.5 mm into their foam on four sides, so it squeezes foam wherever it moves or turns; the
+  horizontal U's close the bottom 1.5 mm under its base and the palm the top (nothing enters the cup),
+  and the gaps between the rods (35 mm) are narrower than the cup's smallest width. The width sweep runs
+  from interference (stems 28 mm from its axis) through this grasp to stems 48 mm off, where only the
+  side fingers still touch it.
 expect: grasp
 object:
   shape: cup

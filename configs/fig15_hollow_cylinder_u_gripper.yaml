@@ -1,12 +1,13 @@
 name: fig15_hollow_cylinder_u_gripper
 description: >
   A tube 5 cm across (3 mm wall: bore 4.4 cm) and 4.5 cm tall, standing upright, held by the four-finger
-  U gripper (4 mm steel rods with 3 mm of foam, fingers 6 cm long). As for the solid cylinder, the
-  stems and the straight side fingers stand 30.5 mm from its axis: 1.5 mm of rigid clearance and 1.5 mm
-  into their foam on four sides, so it squeezes foam wherever it moves or turns; the horizontal U's
-  close the bottom 1.5 mm under its rim and the palm the top; no rod reaches into the bore, and the
-  gaps between the rods (35 mm) are narrower than the tube's smallest width (4.5 cm). The width sweep
-  runs from interference through grasps to widths where it rattles free of the foam and then slips out.
+  U gripper (4 mm steel rods with 3 mm of foam, fingers 6 cm long). As for the solid cylinder, the stems
+  and the straight side fingers stand 30.5 mm from its axis: 1.5 mm of rigid clearance and 1.5 mm into
+  their foam on four sides, so it squeezes foam wherever it moves or turns; the horizontal U's close the
+  bottom 1.5 mm under its rim and the palm the top; no rod reaches into the bore, and the gaps between
+  the rods (35 mm) are narrower than the tube's smallest width (4.5 cm). The width sweep runs from
+  interference (stems 28 mm from its axis) through this grasp to stems 48 mm off, where only the side
+  fingers still touch it.
 expect: grasp
 object:
   shape: hollow_cylinder

@@ -7,7 +7,8 @@ description: >
   it. The short fingers are what cage a ring: between the palm and the U's there are only 36 mm, too
   little for the ring to stand on edge (tilted by more than about 20 degrees it no longer fits), and
   lying flat it is far wider than the 35 mm gaps between the rods. The width sweep runs from
-  interference through grasps to widths where it rattles free of the foam and then slips out.
+  interference (stems 28 mm from its axis) through this grasp to stems 48 mm off, where only the side
+  fingers still touch it.
 expect: grasp
 object:
   shape: torus
