@@ -55,13 +55,13 @@ def outcomes(rows: list[dict], labels: list[str] | None = None, title: str | Non
 
 
 def simulate_trajectory(scene, spec, test: str = "drop", direction: int = 0, frames: int = 6):
-    """Classic-MuJoCo rollout of one environment of ``scene``; returns ``(times[frames] s,
+    """Classic-MuJoCo rollout of one environment of ``scene`` (2D or 3D); returns ``(times[frames] s,
     qpos[frames, nq], model, info)`` at evenly spaced times over the whole protocol (close + test)."""
     import mujoco
     from . import protocol
-    from .model import build_model
+    from .verify import build
 
-    xml, info = build_model(scene, spec)
+    xml, info = build(scene, spec)
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     env, rows = protocol.environments([info], (test,), spec)
@@ -77,10 +77,12 @@ def simulate_trajectory(scene, spec, test: str = "drop", direction: int = 0, fra
             qs.append(d.qpos.copy())
         if i == n:
             break
-        ctrl, force = protocol.controls(np.array([d.time]), e, spec, np)
-        d.ctrl[:] = ctrl[0]
+        inp = protocol.inputs(np.array([d.time]), e, spec, np)
+        d.ctrl[:] = inp["ctrl"][0]
         d.xfrc_applied[:] = 0
-        d.xfrc_applied[info["object_body_id"], :2] = force[0]
+        d.xfrc_applied[info["object_body_id"], :inp["force"].shape[1]] = inp["force"][0]
+        if "mocap_pos" in inp:                  # 3D: the hand's mocap base
+            d.mocap_pos[0], d.mocap_quat[0] = inp["mocap_pos"][0], inp["mocap_quat"][0]
         mujoco.mj_step(m, d)
     return np.array(times), np.array(qs), m, info
 
