@@ -11,7 +11,7 @@ import math
 import pytest
 import yaml
 
-from cagejax.caging import VERDICTS
+from cagejax.caging import VERDICTS, GridSpec
 from cagejax.cli import main
 from cagejax.config import ConfigError, load_scene, scene_from_dict
 
@@ -125,7 +125,7 @@ BAD = [
     ("sample spacing of a nanometre", lambda d: d["grid"].update(sample_spacing=1e-9), None,
      "grid.sample_spacing", "1e-09", ["a million boundary samples"]),
     ("grid beyond max_cells", lambda d: d["grid"].update(resolution=[8192, 8192, 32]), None,
-     "grid.resolution", "[8192, 8192, 32]", ["67,108,864 cells", "grid.max_cells = 16,777,216"]),
+     "grid.resolution", "[8192, 8192, 32]", ["67,108,864 cells", f"grid.max_cells = {GridSpec().max_cells:,}"]),
     ("grid beyond the memory", lambda d: d["grid"].update(resolution=[1 << 22, 1 << 22, 32], max_cells=1 << 62,
                                                           max_refinements=0),
      None, "grid.resolution", "[4194304, 4194304, 32]", ["17,592,186,044,416 cells", "GB of memory", "available"]),
@@ -374,18 +374,30 @@ def test_cli_set_applies_in_order(cli, tmp_path):
     assert rc == 0
     d = json.loads(out)
     assert d["verdict"] == "not_caged"
-    assert d["resolution"][0] == 32 * 2 ** d["refinements"]
+    assert d["resolution"][:2] == [32, 32]                     # the last grid override, after the widths
+
+
+# a 512 x 512 disc grid (a disc has no theta axis) without refinement: one check may hold all its
+# 262,144 cells (cagejax.caging.finest_cells), ~105 MB by cagejax.caging.memory_estimate
+MEMORY_GRID = {"resolution": [512, 512, 16], "coarse_levels": 1, "max_refinements": 0, "max_cells": 300_000}
+
+
+def _many_cores(monkeypatch):
+    """A host with 16 cores: up to 16 scenes of a sweep are checked (and held) at once."""
+    import cagejax.caging as caging
+    monkeypatch.setattr(caging, "workers", lambda: 16)
 
 
 def test_sweep_memory_counts_the_scenes_held_at_once(cli, tmp_path, monkeypatch):
-    """One check of a 512 x 512 disc grid needs ~42 MB; a sweep holds a batch of points per chunk and
-    two chunks at once: with 100 MB available, the config loads but the sweep is refused (exit 2, one
-    line) before anything is allocated or written."""
+    """One check of the grid above may hold ~105 MB; a sweep holds a batch of points per chunk and
+    two chunks at once (on a host with the cores to check them all together): with 300 MB available,
+    the config loads but the sweep of 2 points per chunk is refused (exit 2, one line) before
+    anything is allocated or written."""
     import cagejax.config as config
     from cagejax.config import load_sweep
-    monkeypatch.setattr(config, "available_memory", lambda: 100_000_000)
-    data = dict(SWEEP, grid={"resolution": [512, 512, 16], "coarse_levels": 1, "max_refinements": 0})
-    path = write(tmp_path, data)
+    _many_cores(monkeypatch)
+    monkeypatch.setattr(config, "available_memory", lambda: 300_000_000)
+    path = write(tmp_path, dict(SWEEP, grid=MEMORY_GRID))
     load_sweep(path)                                            # one scene: fits
     with pytest.raises(ConfigError) as info:
         load_sweep(path, chunk=8)
@@ -402,9 +414,9 @@ def test_default_sweep_chunk_shrinks_to_fit_the_memory(tmp_path, monkeypatch):
     import cagejax.config as config
     from cagejax.config import check_sweep_memory, fitting_chunk, load_sweep
     from cagejax.sweep import DEFAULT_CHUNK
-    data = dict(SWEEP, grid={"resolution": [512, 512, 16], "coarse_levels": 1, "max_refinements": 0})
-    scene, spec, _ = load_sweep(write(tmp_path, data))
-    monkeypatch.setattr(config, "available_memory", lambda: 100_000_000)
+    _many_cores(monkeypatch)
+    scene, spec, _ = load_sweep(write(tmp_path, dict(SWEEP, grid=MEMORY_GRID)))
+    monkeypatch.setattr(config, "available_memory", lambda: 300_000_000)
     chunk = fitting_chunk(scene, spec, DEFAULT_CHUNK)
     assert chunk == 1
     check_sweep_memory("x.yaml", scene, spec, chunk)                 # fits
