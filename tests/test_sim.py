@@ -327,6 +327,8 @@ def test_confusion_table():
 SHARD_CHILD = r"""
 import json, sys
 import jax
+from cagejax.cli import enable_compilation_cache
+enable_compilation_cache()              # as the CLI: a second run loads the compiled blocks
 from cagejax.config import load_scene
 from cagejax.sim import VerifySpec, verify, backends
 assert len(jax.local_devices()) == 2, jax.local_devices()
@@ -345,7 +347,7 @@ def test_mjx_sharded_over_two_host_devices_gives_the_same_outcomes(tmp_path):
     import sys
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     out = subprocess.run([sys.executable, "-c", SHARD_CHILD, os.path.abspath(FIG4)], env=env, cwd=tmp_path,
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=900)   # a cold compile on a loaded 2-core machine took 8 min
     assert out.returncode == 0, out.stderr[-3000:]
     two = json.loads(out.stdout.strip().splitlines()[-1])
     scenes = [fig4(width=w) for w in (0.044, 0.056)]        # the same on this process's one device
