@@ -1,7 +1,7 @@
 """The spatial paper scenarios (configs/fig9_* … configs/fig15_*): every one loads and validates, its
 object pose is certainly free of the rigid parts with the soft parts certainly squeezed there (a
-certified point check), and where the certified 3D check supports its shape and answers within a few
-seconds, that check gives the config's documented verdict.
+certified point check), and where the certified 3D check is certain within a few seconds, it gives the
+config's documented verdict.
 
 The point check is the certified bound of :mod:`cagejax.cspace.clearance3d` at a single pose (a cell of
 zero size): ``lower > 0`` for the rigid parts proves the object clear of them, ``upper < 0`` for rigid ∪
@@ -25,8 +25,15 @@ from cagejax.shapes3d import SHAPES_3D
 from cagejax.sweep import parse_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _raw(path):
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
 CONFIGS_3D = sorted(p for p in glob.glob(os.path.join(ROOT, "configs", "fig*.yaml"))
-                    if yaml.safe_load(open(p))["object"]["shape"] in SHAPES_3D)
+                    if _raw(p)["object"]["shape"] in SHAPES_3D)
 
 # The paper's spatial scenarios (Figs. 9-11 finger hands, 13-15 U grippers), one config each.
 PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_cylinder_finger_hand",
@@ -46,11 +53,6 @@ POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): c
 
 def _name(path):
     return os.path.splitext(os.path.basename(path))[0]
-
-
-def _raw(path):
-    with open(path) as f:
-        return yaml.safe_load(f)
 
 
 def test_every_spatial_paper_scenario_has_a_config():
