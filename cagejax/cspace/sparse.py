@@ -58,6 +58,7 @@ from . import clearance as _cl
 LOWER_R, NOMINAL_R, UPPER_R, LOWER_S, NOMINAL_S, UPPER_S = range(6)   # rows of the bounds
 SPACING_STEPS = 1   # halvings of the boundary sample spacing allowed beyond one per level of refinement
 BURST = 1           # refinements of a chosen cell in a row before the flood is redone
+PENETRATION_PASSES = 16  # passes of the search for the escape clearance of a closed cage
 
 
 # --------------------------------------------------------------------------------------------------
@@ -617,33 +618,42 @@ class _Engine:
 
     def penetration(self, seeds: np.ndarray, deadline: float) -> tuple[float, float]:
         """The escape clearance of a closed cage (negative: the least penetration of the rigid parts an
-        escape needs), by a widest-path search through the blocked cells around the cage, evaluated
-        as it reaches them at their current level: with ``v`` the nominal bottleneck from ``q_obj``
-        to a distant cell over the evaluated cells (-inf while there is no such path), the
-        unevaluated leaves next to the cells joined to ``q_obj`` through nominal values above ``v``
-        could raise it — they are evaluated, and the search goes on until there are none (or a cap
-        stops it). Returns ``(v, lower)``: ``lower`` = the same bottleneck of the lower bounds, a
-        certified lower bound of the escape clearance (every chain of face-adjacent cells holds a
-        continuous path)."""
+        escape needs) over the nominal values of the cells, by a widest-path search through the
+        blocked cells around the cage, evaluated as it reaches them (at their current level): with
+        ``v`` the nominal bottleneck from ``q_obj`` to a distant cell over the evaluated cells and the
+        edges listed so far (-inf while there is no such path), the cells joined to ``q_obj`` through
+        nominal values above ``v`` could raise it: their neighbours are listed and the unevaluated
+        ones evaluated, and the search goes on until that adds nothing, for at most
+        ``PENETRATION_PASSES`` passes (each rebuilds the graph of every evaluated cell; the last
+        ``v`` is then a lower estimate, the reported value stays within its certified interval) or
+        until a cap stops it. Returns
+        ``(v, lower)``: ``lower`` = the same bottleneck of the lower bounds, a certified lower bound
+        of the escape clearance (every chain of face-adjacent cells holds a continuous path)."""
         t = self.tree
-        while True:
+        for k in range(PENETRATION_PASSES):
             n = t.n
             ev = (t.child[:n] < 0) & t.evaluated[:n]
-            self.add_edges(np.flatnonzero(ev & ~t.distant[:n]))
-            self.prune_edges()
             g = _Graph(n, self.src, self.dst, ev)
             b = t.bounds[g.ids].astype(np.float64)
             far = t.distant[g.ids]
             sd = g.local[seeds]
             sd = sd[sd >= 0]
-            v = g.bottleneck(np.ones(g.m, bool), b[:, NOMINAL_R], sd, far)
+            everything = np.ones(g.m, bool)
+            v = g.bottleneck(everything, b[:, NOMINAL_R], sd, far)
             region = np.zeros(n, bool)
             region[g.ids[g.reached(b[:, NOMINAL_R] > v, sd)]] = True
+            if not math.isfinite(v):         # no way out yet: list the neighbours of every evaluated cell
+                region = ev
+            ask = np.flatnonzero(region & ~t.queried[:n] & ~t.distant[:n])
+            self.add_edges(ask)
             nxt = self.dst[region[self.src]]
             fresh = np.unique(nxt[~t.evaluated[nxt]])
-            if not len(fresh) or time.perf_counter() > deadline or self.cells > self.spec.max_cells:
-                return v, g.bottleneck(np.ones(g.m, bool), b[:, LOWER_R], sd, far)
+            if not (len(ask) or len(fresh)) or k == PENETRATION_PASSES - 1 or time.perf_counter() > deadline \
+                    or self.cells > self.spec.max_cells:
+                break
             self.evaluate(fresh)
+            self.prune_edges()
+        return v, g.bottleneck(everything, b[:, LOWER_R], sd, far)
 
     def flood(self, deadline: float):
         """Lazy flood of ``K⁺`` from the leaves containing ``q_obj``: returns ``(seeds, k_over,
