@@ -78,7 +78,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
-    _Graph, _Tree
+    _Graph, _Tree, _local_focus
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
 from .shapes3d.base import Shape3D
@@ -94,6 +94,7 @@ def _within(value, bounds):
 
 SUPPORTED_SHAPES = tuple(SHAPES_3D)      # every 3D shape of the library has a certified check
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
+LEAK_PATHS = 32          # leak paths refined per round while a cage is being proved (_focus)
 MAX_SAMPLES = 1 << 17     # object samples per evaluation at the finest spacing step (cost and memory cap)
 CAPTURE_UNITS = {"translations": "m^3", "directions": "m^3*sr", "rotations": "m^3*SO(3) fraction"}
 
@@ -688,24 +689,39 @@ class _Engine:
 
 
 def _focus(g: _Graph, kov, b, seeds, far) -> list:
-    """Where refining helps first while ``K⁺`` leaks out, likelier first (local masks): the cells of
-    the best candidate escape (a fewest-hop path through the cells whose nominal clearance is at
-    least the nominal bottleneck), then that path with its neighbours, and the *near* cells (those of
-    ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell: the cage and its mouths).
-    The path comes first when the nominal bottleneck is positive (the nominal field says the object
-    escapes), the near cells otherwise. (The 2D engine's focus with the bare path added first: in
-    6D a coarse path cell can have thousands of finer neighbours.)"""
+    """Where refining helps first while ``K⁺`` leaks out with rotation cells, likelier first (local
+    masks; translations only use the 2D engine's focus). Two paths from
+    ``q_obj`` to the distant set (fewest hops): the *escape* path through the cells whose nominal
+    clearance is at least the nominal bottleneck (certifying it proves an escape) and the *leak* path
+    through the cells whose upper bound is at least the upper bottleneck (the best way out the
+    over-approximation still has: cutting it lowers the certified upper bound of the escape
+    clearance, which proves a cage once negative; up to ``LEAK_PATHS`` of them, each avoiding the
+    previous ones' cells, as a symmetric hand leaks in many equal places). The escape path comes first when the nominal
+    bottleneck is positive, the leak path otherwise; then both paths, then the paths with their
+    neighbours and the *near* cells (those of ``K⁺`` no farther from ``q_obj`` in hops than its
+    nearest distant cell). Bare paths first because in 6D a coarse cell can have thousands of finer
+    neighbours."""
+    def along(value, paths=1):
+        tau = g.bottleneck(kov, value, seeds, far)
+        mask = np.zeros(g.m, bool)
+        room = kov & (value >= tau)
+        for _ in range(paths if math.isfinite(tau) else 0):
+            path = g.path(room, seeds, far)
+            if path is None:
+                break
+            mask[path] = True
+            room[path[1:-1]] = False          # the next path avoids this one's inner cells
+        return tau, mask
+
+    tau, escape = along(b[:, NOMINAL_R])
+    _, leak = along(b[:, UPPER_R], LEAK_PATHS)
+    both = escape | leak
+    tube = both.copy()
+    tube[g.b[both[g.a]]] = True
+    tube[g.a[both[g.b]]] = True
     hops = g.hops(kov, seeds)
     near = hops <= np.min(hops[far & kov], initial=np.inf)
-    tau = g.bottleneck(kov, b[:, NOMINAL_R], seeds, far)
-    path = g.path(kov & (b[:, NOMINAL_R] >= tau), seeds, far) if math.isfinite(tau) else None
-    bare = np.zeros(g.m, bool)
-    if path is not None:
-        bare[path] = True
-    tube = bare.copy()
-    tube[g.b[bare[g.a]]] = True
-    tube[g.a[bare[g.b]]] = True
-    return [bare, tube, near | tube] if tau > 0 else [near, near | bare, near | tube]
+    return [escape if tau > 0 else leak, both, tube, tube | near]
 
 
 def check3d(scene: Scene3D) -> CageResult3D:
@@ -822,7 +838,11 @@ def check3d(scene: Scene3D) -> CageResult3D:
         soft_boundary = (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
         cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
         if reach_over and complete:
-            choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far)] + [g.ids[cand]]
+            if sp.k:
+                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far)] + [g.ids[cand]]
+            else:                            # translations only: the 2D engine's focus
+                first, second = _local_focus(g, kov, b, sd, far)
+                choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]
         else:
             choice_ids = [g.ids[cand]]
         for ids in choice_ids:
