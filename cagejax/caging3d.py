@@ -45,8 +45,9 @@ radius, ρ the circumradius) and the boundary-sample (or skeleton) covering erro
 4. Otherwise the boundary cells of ``K⁺`` are refined along the term that dominates their
    uncertainty: the translation half-diagonal (split the widest translation axes), the rotation term
    ``2ρ sin(α/2)`` (split the rotation cell into its 4 or 8 children) or the sample error (halve the
-   sample spacing), first those the likelier answer needs (a tube around the best candidate escape,
-   or the cage and its mouths), ``burst`` times in a row; until each condition is certain, or its
+   sample spacing), first those the likelier answer needs (the best candidate escape path, or the
+   leak paths of the over-approximation, then their neighbours and the cage: :func:`_focus`),
+   ``burst`` times in a row; until each condition is certain, or its
    certified interval is narrower than ``tolerance``, or the finest levels / the caps are hit
    (``unknown`` naming the open condition and ``stats['stopped']``).
 
