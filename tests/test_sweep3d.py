@@ -179,8 +179,8 @@ def test_encode_stores_certified_bounds_open_ends_and_absent_fields():
     from types import SimpleNamespace
     base = dict(verdict="grasp", grasp=True, caged=True, soft_deformation=True, interference=False,
                 escape_clearance=-0.002, capture_measure=1e-7, deformation_depth=0.001, stats={"cells_evaluated": 7})
-    row = encode(SimpleNamespace(**base, escape_clearance_bounds=[None, -0.001], deformation_depth_bounds=[0.0005, 0.002],
-                                 interference_clearance_bounds=[0.001, 0.0012]))
+    row = encode(SimpleNamespace(**base, escape_clearance_bounds=[None, -0.001],
+                                 deformation_depth_bounds=[0.0005, 0.002], interference_clearance_bounds=[0.001, 0.0012]))
     assert row["escape_clearance_lo"] == -math.inf and row["escape_clearance_hi"] == -0.001
     assert row["deformation_depth_lo"] == 0.0005 and row["interference_clearance_hi"] == 0.0012
     assert math.isnan(row["pose_tolerance_translation"]) and row["verdict"] == VERDICTS.index("grasp")
