@@ -130,8 +130,8 @@ def palm_config(shape, params, quat=(1.0, 0.0, 0.0, 0.0), shift=(0.0, 0.0, 0.0))
     """A bare palm plate (top face z = 0) and the object 2 cm above it."""
     return {"object": {"shape": shape, "params": params,
                        "pose": {"pos": [float(shift[0]), float(shift[1]), 0.02 + shift[2]], "quat": list(quat)}},
-            "hand": {"type": "primitives", "params": {"rigid": [_box(np.add((0, 0, -0.005), shift), (0.05, 0.05, 0.005))],
-                                                      "soft": []}},
+            "hand": {"type": "primitives",
+                     "params": {"rigid": [_box(np.add((0, 0, -0.005), shift), (0.05, 0.05, 0.005))], "soft": []}},
             "grid": {"resolution": [32, 32, 32], "max_seconds": 60}}
 
 
