@@ -567,9 +567,13 @@ class _Engine:
         """Refine cells ``ids``, each along the terms that dominate its uncertainty
         (:meth:`PlanarCells.split_choice`), evaluate the new cells, and repeat on those still
         boundary (rigid, or also rigid ∪ soft with ``soft``), ``BURST`` passes in all. False
-        if none of ``ids`` could be refined (finest level and spacing)."""
+        if none of ``ids`` could be refined (none given, or all at the finest level and spacing).
+        The cells next to a split cell list their neighbours again (their edges to it are gone, and
+        the edges to its children that are certainly blocked would otherwise never be listed)."""
         t = self.tree
         d = self.space.ndim
+        if not len(ids):
+            return False
         steps = self.spacing_steps
         spacing = self.geom0.spacing / (1 << np.arange(steps + 1))
         for k in range(BURST):
@@ -588,7 +592,11 @@ class _Engine:
             finer = choice[:, d]
             t.step[ids[finer]] += 1
             splits = choice[:, :d].any(1)
-            new = t.split(ids[splits], choice[splits, :d])
+            parents = ids[splits]
+            new = t.split(parents, choice[splits, :d])
+            split = np.zeros(t.n, bool)
+            split[parents] = True
+            t.queried[self.src[split[self.dst]]] = False
             redo = ids[finer & ~splits]
             t.evaluated[redo] = False
             t.queried[redo] = False
@@ -608,8 +616,11 @@ class _Engine:
             return
         s, d = self.tree.neighbours(ids)
         self.tree.queried[ids] = True
-        self.src = np.concatenate([self.src, s])
-        self.dst = np.concatenate([self.dst, d])
+        again = np.zeros(self.tree.n, bool)        # cells listed before: their old edges are replaced
+        again[ids] = True
+        keep = ~again[self.src]
+        self.src = np.concatenate([self.src[keep], s])
+        self.dst = np.concatenate([self.dst[keep], d])
 
     def prune_edges(self) -> None:
         t = self.tree
