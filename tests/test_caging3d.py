@@ -251,7 +251,7 @@ def test_cli_errors_exit_2(tmp_path, capsys):
         assert ("object.pose.quat" if name == "zero_quat" else "object.shape") in lines[0]
 
 
-def test_sweep_key_validated_but_3d_sweeps_refused(tmp_path, capsys):
+def test_sweep_key_validated_and_the_check_certified(tmp_path, capsys):
     path = tmp_path / "sphere_u.yaml"
     data = {"object": {"shape": "sphere", "params": {"radius": 0.025}, "pose": {"pos": [0, 0, -0.032]}},
             "hand": {"type": "u_gripper", "params": {"fingers": 4, "width": 0.061, "finger_length": 0.06,
@@ -261,9 +261,6 @@ def test_sweep_key_validated_but_3d_sweeps_refused(tmp_path, capsys):
     assert err.key == "sweep.widht"
     data["sweep"] = {"width": [0.06, 0.07]}
     path.write_text(yaml.safe_dump(data))
-    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "3D" in err[0]
     assert main(["check", str(path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert main(["check", str(path), "--json", "--set", "hand.params.width=0.1"]) == 0

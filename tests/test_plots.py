@@ -43,18 +43,22 @@ def _reachable(allowed, seed, periodic):
 
 @pytest.mark.parametrize("width, verdict", [(0.044, "grasp"), (0.058, "not_caged")])
 def test_escape_path_attains_the_escape_clearance(width, verdict):
-    """The reported escape clearance is the bottleneck of the nominal clearance field, found here
-    by plain floods: the outer ring is reachable from q_obj's cell through cells of clearance >= it,
-    and not through cells of clearance > it (negative for a grasp: the penetration of the rigid
-    parts an escape needs; positive for a free escape). The witness runs from q_obj's cell to the
-    outer ring, one cell step at a time, and its smallest clearance is that value."""
+    """The escape path drawn is the bottleneck path of the nominal clearance field painted from the
+    final cells, checked here by plain floods: the outer ring is reachable from q_obj's cell
+    through cells of clearance >= its value, and not through cells of clearance > it (negative for a
+    grasp: the penetration of the rigid parts an escape needs; positive for a free escape); that
+    value lies in the check's certified escape interval, as does the reported escape clearance. The
+    witness runs from q_obj's cell to the outer ring, one cell step at a time, and its smallest
+    clearance is that value."""
     res = cagejax.check(_scene(FIG4, f"hand.params.width={width}"))
     assert res.verdict == verdict
     cs = res.cspace
     g = cs.grid
-    value = res.escape_clearance
-    assert (value < 0) == (verdict == "grasp")
-    field, seed, ring = cs.fields[1], g.cells_containing(cs.q_obj), g.outer_ring()
+    value = float(np.max(np.where(g.outer_ring(), cs.fill, -np.inf)))
+    lo, hi = res.escape_clearance_bounds
+    assert lo <= value <= hi and lo <= res.escape_clearance <= hi
+    assert (value < 0) == (verdict == "grasp") == (res.escape_clearance < 0)
+    field, seed, ring = cs.row("nominal"), g.cells_containing(cs.q_obj), g.outer_ring()
     # q_obj is free of the rigid parts for both verdicts: its own cell counts at clearance >= 0
     # (a cell centre's nominal value can be negative when q_obj itself is free)
     assert res.interference is False
