@@ -128,6 +128,12 @@ class CSpace:
         was evaluated."""
         return self.fields[FIELD_ROWS[name]]
 
+    def nominal_passable(self) -> np.ndarray:
+        """The nominal clearance to the rigid parts with -inf where no cell was evaluated: the field
+        the fills and widest paths run on (a NaN would never settle a fill)."""
+        c = self.row("nominal")
+        return np.where(np.isnan(c), -np.inf, c).astype(np.float32)
+
     def to_world(self, configs: np.ndarray) -> np.ndarray:
         """Hand-frame object configurations ``[..., d]`` (``d = 2``: x, y; ``d = 3``: x, y, θ) in the
         world frame, in float64 on the host: ``p_world = R(φ) p + t``, ``θ_world = θ + φ``."""
@@ -141,7 +147,7 @@ class CSpace:
         penetration of the rigid parts an escape needs. ``(None, None)`` if the fill never reaches the
         ring."""
         g = self.grid
-        cells, value = widest_path(self.row("nominal"), self.fill, g.cells_containing(self.q_obj), g.outer_ring(),
+        cells, value = widest_path(self.nominal_passable(), self.fill, g.cells_containing(self.q_obj), g.outer_ring(),
                                    g.periodic)
         if cells is None:
             return None, None
@@ -544,7 +550,7 @@ def _block_tolerance(geom, grid: Grid, q, hand: int, radius_xy: float, radius_th
 
 def check(scene: Scene, keep_fields: bool = True) -> CageResult:
     """Certified caging-based-grasp check of one scene (see the module docstring). A 3D scene
-    (:class:`cagejax.caging3d.Scene3D`, a sphere) goes to :func:`cagejax.caging3d.check3d` (its result
+    (:class:`cagejax.caging3d.Scene3D`) goes to :func:`cagejax.caging3d.check3d` (its result
     has no C-space fields: ``keep_fields`` is ignored there)."""
     if getattr(scene, "dimension", 2) == 3:
         from .caging3d import check3d
@@ -584,14 +590,13 @@ def _finish(scene: Scene, prep: _Prepared, b: int, batch: int, keep_fields: bool
             local = _local_pose_tolerance(prep.geom, target, q, b, masks["over"])
             tol = tuple(max(x, y) for x, y in zip(tol, local))
         if keep_fields:
-            nominal = fields[_sparse.NOMINAL_R]
-            nominal = np.where(np.isnan(nominal), -np.inf, nominal).astype(np.float32)
+            cs = CSpace(target, fields, None, masks["over"], masks["under"], q, tuple(float(v) for v in scene.hand_pose))
+            nominal = cs.nominal_passable()
             seed = target.cells_containing(q)
             seed_value = np.maximum(nominal, 0.0) if res.interference is False else nominal
             start = np.where(seed, seed_value, np.where(masks["under"], 0.0, -np.inf))
             fill = _fill(nominal, start, np.zeros(target.shape, bool), np.inf, target, {})
-            cs = CSpace(target, fields, fill, masks["over"], masks["under"], q,
-                        tuple(float(v) for v in scene.hand_pose))
+            cs = dataclasses.replace(cs, fill=fill)
         res.timings["total_s"] += time.perf_counter() - t0
     return CageResult(**dict({f.name: getattr(res, f.name) for f in dataclasses.fields(_sparse.SparseResult)},
                              stats=stats), resolution=list(target.shape), cspace=cs,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -63,6 +64,14 @@ def _fmt_tolerance(res) -> str:
             f"{res.pose_tolerance_ball * 1e3:.2f} mm in (x, y, ρθ)  (certified lower bounds)")
 
 
+def _fmt_interval(bounds) -> str:
+    """``  certified [lo, hi] mm`` of a ``[lo, hi]`` interval (m; ±inf open), or nothing."""
+    if bounds is None:
+        return ""
+    f = lambda v: ("-∞" if v < 0 else "+∞") if not math.isfinite(v) else f"{v * 1e3:+.2f}"  # noqa: E731
+    return f"  certified [{f(bounds[0])}, {f(bounds[1])}] mm"
+
+
 def _summary(scene, res) -> str:
     tri = {True: "yes", False: "no", None: "unknown"}
     lines = [
@@ -70,14 +79,19 @@ def _summary(scene, res) -> str:
         f"  caged by rigid parts : {tri[res.caged]}",
         f"  soft parts deform    : {tri[res.soft_deformation]}",
         f"  interference at q_obj: {tri[res.interference]}",
-        f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)",
-        f"  deformation depth    : {_fmt_len(res.deformation_depth)}",
+        f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)"
+        f"{_fmt_interval(res.escape_clearance_bounds)}",
+        f"  deformation depth    : {_fmt_len(res.deformation_depth)}{_fmt_interval(res.deformation_depth_bounds)}",
         "  capture measure      : " + ("—" if res.capture_measure is None else f"{res.capture_measure:.3e} m²·rad"),
         "  pose tolerance       : " + _fmt_tolerance(res),
         f"  grid                 : {' x '.join(map(str, res.resolution))} cells"
         f" ({res.stats['refinements']} extra refinements, {res.stats['cells_evaluated']} cells evaluated)",
         f"  time                 : {res.timings['total_s']:.3f} s",
     ]
+    if res.undecided:
+        lines.append(f"  undecided            : {', '.join(res.undecided)}"
+                     + (f" ({res.stats['stopped']})" if res.stats.get("stopped") else
+                        f" (within grid.tolerance = {res.stats['tolerance']:g} m of its threshold)"))
     if scene.expect and scene.expect != res.verdict:
         lines.append(f"  note: the config documents the verdict '{scene.expect}'")
     return "\n".join(lines)
@@ -124,8 +138,9 @@ def _summary_3d(scene, res) -> str:
         f"  caged by rigid parts : {tri[res.caged]}",
         f"  soft parts deform    : {tri[res.soft_deformation]}",
         f"  interference at q_obj: {tri[res.interference]}",
-        f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)",
-        f"  deformation depth    : {_fmt_len(res.deformation_depth)}",
+        f"  escape clearance     : {_fmt_len(res.escape_clearance)}  (negative: penetration needed to escape)"
+        f"{_fmt_interval(res.escape_clearance_bounds)}",
+        f"  deformation depth    : {_fmt_len(res.deformation_depth)}{_fmt_interval(res.deformation_depth_bounds)}",
         "  capture measure      : " + ("—" if res.capture_measure is None else f"{res.capture_measure:.3e} m³"),
         f"  cells                : {res.stats['cells_evaluated']} evaluated"
         f" (root {' x '.join(map(str, res.stats['root_shape']))})",

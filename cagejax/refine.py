@@ -275,7 +275,7 @@ def bottleneck_cell(cs) -> np.ndarray | None:
     a path from ``q_obj`` to the ring whose smallest clearance is ``v`` (the first such cell in C order;
     the path's own search is the fallback)."""
     g = cs.grid
-    c = np.asarray(cs.row("nominal"))
+    c = cs.nominal_passable()
     outer = g.outer_ring()
     v = float(np.max(np.where(outer, cs.fill, -np.inf)))
     if not np.isfinite(v):
