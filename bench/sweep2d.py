@@ -43,7 +43,7 @@ def main() -> int:
     import cagejax
     from cagejax.caging import VERDICTS
     from cagejax.config import load_sweep
-    from cagejax.sweep import SweepSpec, point_scene, sweep
+    from cagejax.sweeps import SweepSpec, point_scene, sweep
 
     overrides = [f"grid.resolution=[{','.join(map(str, args.resolution))}]"]
     if args.max_refinements is not None:

@@ -4,14 +4,14 @@
 ``verify`` simulates configurations in MuJoCo; ``refine`` polishes a grasp's continuous parameters
 with optax; ``minimum_soft_thickness`` finds the thinnest pads that still grasp; ``load`` reads a
 results directory of ``cagejax sweep`` / ``run`` as an xarray Dataset. ``verify`` imports MuJoCo when
-first called. (``cagejax.sweep`` and ``cagejax.refine`` are these functions; their
-modules are ``sys.modules['cagejax.sweep']`` etc., imported as ``from cagejax.sweep import ...``.)
+first called. The modules behind ``sweep`` and ``refine`` are :mod:`cagejax.sweeps` and
+:mod:`cagejax.refinement`.
 """
 
 from .caging import CageResult, GridSpec, Scene, check, check_many
-from .refine import refine
+from .refinement import refine
 from .robustness import minimum_soft_thickness
-from .sweep import sweep
+from .sweeps import sweep
 
 __version__ = "0.1.0"
 

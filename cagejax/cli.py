@@ -177,7 +177,7 @@ def _do_sweep(args):
     from .caging import VERDICTS
     from .config import check_sweep_memory, fitting_chunk, load_sweep
     from .store import SweepStore, stored_chunk_size
-    from .sweep import DEFAULT_CHUNK, chunks, my_chunks, sweep
+    from .sweeps import DEFAULT_CHUNK, chunks, my_chunks, sweep
     if args.distributed:
         _init_distributed()
     scene, spec, data = load_sweep(args.config, args.set)
@@ -269,7 +269,7 @@ def _cmd_sweep(args) -> int:
 def _best(scene, spec, summary):
     """The most robust candidate re-checked on its own grid: ``(point, result)`` or None."""
     from .caging import check
-    from .sweep import point_scene
+    from .sweeps import point_scene
     if not summary.get("candidates"):
         return None
     point = {n: summary["candidates"][0][n] for n in spec.names}
@@ -279,11 +279,11 @@ def _best(scene, spec, summary):
 def _do_refine(args, scene, spec, out, points):
     """Optax refinement from the ``refine.candidates`` most robust sweep points (``points``, most
     robust first), the most robust certified end point kept: refine.png and the ``refine`` entry of
-    summary.json; returns the :class:`cagejax.refine.RefineResult` (``candidate`` indexes ``points``)."""
+    summary.json; returns the :class:`cagejax.refinement.RefineResult` (``candidate`` indexes ``points``)."""
     from . import report
     from .config import refine_spec
     from .plot import refine_trace
-    from .refine import refine_candidates
+    from .refinement import refine_candidates
     from .store import update_summary
     rspec = refine_spec(scene.config, getattr(args, "config", out), type(scene.hand))
     starts = [{n: v for n, v in p.items() if n in scene.hand.PARAMS} for p in points]
@@ -302,7 +302,7 @@ def _cmd_run(args) -> int:
     """The main job: sweep -> candidates -> refinement -> physics verification -> report.md."""
     from . import report
     from .caging import check
-    from .sweep import point_scene
+    from .sweeps import point_scene
     swept = _do_sweep(args)
     if swept is None:
         return 0
@@ -312,7 +312,7 @@ def _cmd_run(args) -> int:
     notes = []
     three = _dimension(scene) == 3
     if three and best is not None and not args.no_refine:
-        notes.append("Refinement: not run. The optax refinement (cagejax/refine.py) works on 2D scenes only; "
+        notes.append("Refinement: not run. The optax refinement (cagejax/refinement.py) works on 2D scenes only; "
                      "the most robust 3D sweep point is the chosen grasp, re-checked on its own.")
         print("  refine: skipped (the optax refinement works on 2D scenes only)")
     elif best is not None and not args.no_refine and any(n in scene.hand.PARAMS for n in spec.names):
@@ -360,7 +360,7 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
     from .config import verify_spec
     from .sim.plots import outcomes
     from .store import atomic_write, update_summary
-    from .sweep import point_scene
+    from .sweeps import point_scene
     from .sim.spec import resolve_backend
     vspec = verify_spec(scene.config, args.config if hasattr(args, "config") else out)
     if getattr(args, "backend", None):
@@ -469,7 +469,7 @@ def _cmd_plot(args) -> int:
     from . import candidates, report
     from .caging import check
     from .store import load, read_summary
-    from .sweep import point_scene
+    from .sweeps import point_scene
     _writable_dir(args.dir, args.dir, "DIR", must_exist=True)
     scene, spec, store = load(args.dir)
     ds = store.dataset()
@@ -508,7 +508,7 @@ def _positive_int(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .sweep import DEFAULT_CHUNK
+    from .sweeps import DEFAULT_CHUNK
     parser = argparse.ArgumentParser(prog="cagejax", description="Certified caging-based grasping.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("check", help="check one hand configuration and object pose")

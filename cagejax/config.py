@@ -219,9 +219,9 @@ def verify_spec(data: dict | None, source: str = "<config>"):
 
 
 def refine_spec(data: dict | None, source: str = "<config>", hand_cls=None):
-    """The config's ``refine:`` settings (:class:`cagejax.refine.RefineSpec`; defaults where absent);
+    """The config's ``refine:`` settings (:class:`cagejax.refinement.RefineSpec`; defaults where absent);
     with ``hand_cls``, parameter names are checked against the hand family too."""
-    from .refine import parse_refine
+    from .refinement import parse_refine
     try:
         return parse_refine((data or {}).get("refine"), hand_cls)
     except ParamError as e:
@@ -248,7 +248,7 @@ def _check_sweep_keys(source, data: dict, hand) -> None:
     """ConfigError unless the config's ``sweep:`` (if any) names sweepable parameters of ``hand``."""
     if "sweep" not in data:
         return
-    from .sweep import parse_sweep
+    from .sweeps import parse_sweep
     try:
         parse_sweep(data["sweep"], hand)
     except ParamError as e:
@@ -449,7 +449,7 @@ def load_sweep(path: str, overrides: list[str] | None = None, chunk: int | None 
     """Read a config with a ``sweep:`` key: ``(scene, spec, resolved mapping)``; every sweep point is
     validated (an impossible hand at some point is an error naming it). With ``chunk`` (points per
     batch), the memory of the batches a sweep holds at once is checked too."""
-    from .sweep import parse_sweep, point_scene
+    from .sweeps import parse_sweep, point_scene
     data = apply_overrides(read(path), overrides or [], path)
     stem = os.path.splitext(os.path.basename(path))[0]
     scene = scene_from_dict(data, source=path, name=stem)
@@ -487,7 +487,7 @@ def check_sweep_memory(source: str, scene: Scene, spec, chunk: int) -> None:
     """ConfigError unless the batches of ``chunk`` points a sweep holds at once fit in memory (a 3D
     sweep checks one point at a time per chunk in flight, each bounded by ``grid.max_cells``: nothing
     to check here)."""
-    from .sweep import IN_FLIGHT
+    from .sweeps import IN_FLIGHT
     if getattr(scene, "dimension", 2) == 3:
         return
     _check_memory(source, scene.grid, target_grid(scene), min(chunk, spec.size) * IN_FLIGHT)
@@ -498,7 +498,7 @@ def fitting_chunk(scene: Scene, spec, wanted: int) -> int:
     available now by :func:`cagejax.caging.memory_estimate` (a worst case: every point of a batch
     refined to the finest grid), at least 1 (``load_sweep`` then refuses a grid too large even for
     one point at a time, with its message)."""
-    from .sweep import IN_FLIGHT
+    from .sweeps import IN_FLIGHT
     have = available_memory()
     if have is None or getattr(scene, "dimension", 2) == 3:
         return wanted

@@ -320,7 +320,7 @@ def feasible_interval(ds, along: str, against: str, ax=None, title: str | None =
 
 
 def refine_trace(result, ax=None):
-    """The objective of a :class:`cagejax.refine.RefineResult` per optax step (mm) with the round
+    """The objective of a :class:`cagejax.refinement.RefineResult` per optax step (mm) with the round
     boundaries and the certified start and final objectives; returns the matplotlib figure."""
     import matplotlib.pyplot as plt
 

@@ -177,7 +177,7 @@ def _axes_text(spec) -> str:
 def write(out: str, scene, spec, summary: dict, rows: list[dict], best=None, verification: dict | None = None,
           softness=None, refined=None, notes: list[str] | None = None) -> str:
     """``report.md``: what was swept and found, the feasible-region picture, the candidates, the
-    refinement (``refined``: a :class:`cagejax.refine.RefineResult`), the chosen grasp (``best =
+    refinement (``refined``: a :class:`cagejax.refinement.RefineResult`), the chosen grasp (``best =
     (point, result)``, re-checked on its own grid) with its robustness (pose tolerances; ``softness``:
     a :class:`cagejax.robustness.SoftThickness`; softness.png if the sweep drew it) and, when given,
     the physics verification (``verification``: the ``verification`` entry of summary.json). ``notes``:

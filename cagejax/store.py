@@ -6,7 +6,7 @@ Layout of ``DIR``::
     store.json      fingerprint of the config and chunk size, the layout, the swept axes, versions
     results.zarr/   the sweep in its shape, as xarray writes a Dataset (zarr v3, consolidated
                     metadata): dims = the swept parameters in config order, their values as
-                    coordinates, one variable per field of cagejax.sweep.FIELDS (the certified
+                    coordinates, one variable per field of cagejax.sweeps.FIELDS (the certified
                     intervals as NAME_lo / NAME_hi); the verdict names, the codes of every
                     integer field and the scene's dimension (2 or 3) in the attributes
     done/           one marker per finished chunk, created after its data (atomic rename)
@@ -22,7 +22,7 @@ not as attributes).
 :func:`open_dataset` (``cagejax.load``) is the same with a check that ``DIR`` is a results directory
 of this layout.
 
-Chunks: a sweep chunk is a rectangular block of the grid (:func:`cagejax.sweep.chunks`) and the zarr
+Chunks: a sweep chunk is a rectangular block of the grid (:func:`cagejax.sweeps.chunks`) and the zarr
 chunks of every variable are exactly those blocks, so each sweep chunk is written as one zarr chunk
 per variable that no other sweep chunk touches (processes of a distributed run never write the same
 file). Within a chunk the verdict is written last: a point whose ``verdict`` is not
@@ -46,7 +46,7 @@ import warnings
 import numpy as np
 import yaml
 
-from .sweep import BOUNDS, FIELDS, FLOAT_FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunks
+from .sweeps import BOUNDS, FIELDS, FLOAT_FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunks
 
 # Version of the directory layout. 1 (no "layout" key in store.json): every field one flat 1-D array
 # over the sweep points, with no dimension names. 2: the sweep in its shape, readable by plain xarray.

@@ -413,7 +413,7 @@ def test_default_sweep_chunk_shrinks_to_fit_the_memory(tmp_path, monkeypatch):
     the refusal above), never fewer than one point; with ample memory the default."""
     import cagejax.config as config
     from cagejax.config import check_sweep_memory, fitting_chunk, load_sweep
-    from cagejax.sweep import DEFAULT_CHUNK
+    from cagejax.sweeps import DEFAULT_CHUNK
     _many_cores(monkeypatch)
     scene, spec, _ = load_sweep(write(tmp_path, dict(SWEEP, grid=MEMORY_GRID)))
     monkeypatch.setattr(config, "available_memory", lambda: 300_000_000)

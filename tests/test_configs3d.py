@@ -22,7 +22,7 @@ from cagejax.config import load_scene
 from cagejax.cspace import clearance3d
 from cagejax.cspace.sparse import LOWER_R, UPPER_S
 from cagejax.shapes3d import SHAPES_3D
-from cagejax.sweep import parse_sweep
+from cagejax.sweeps import parse_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

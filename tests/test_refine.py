@@ -1,4 +1,4 @@
-"""Refinement with optax (cagejax.refine): gradients (finite at kinks, agreeing with finite
+"""Refinement with optax (cagejax.refinement): gradients (finite at kinks, agreeing with finite
 differences away from them), bounds and validity projection, certified acceptance on fig4, spec errors."""
 
 from __future__ import annotations
@@ -17,9 +17,8 @@ import pytest
 from cagejax.caging import check
 from cagejax.config import load_scene
 from cagejax.spec import ParamError
-from cagejax.sweep import parse_sweep, point_scene
-# ``cagejax.refine`` is the function (exported by the package); the module is imported by name
-R = importlib.import_module("cagejax.refine")
+from cagejax.sweeps import parse_sweep, point_scene
+R = importlib.import_module("cagejax.refinement")
 
 CONFIG = os.path.join(os.path.dirname(__file__), "..", "configs", "fig4_cross_parallel_gripper.yaml")
 RES = "grid.resolution=[64,64,32]"

@@ -17,7 +17,7 @@ from cagejax import cli
 from cagejax.caging import VERDICTS
 from cagejax.config import ConfigError, load_sweep
 from cagejax.store import StoreError, SweepStore
-from cagejax.sweep import FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunk_points, chunks, sweep
+from cagejax.sweeps import FIELDS, NOT_COMPUTED, SweepSpec, block_shape, chunk_points, chunks, sweep
 
 R, T, P = 0.02, 0.008, 0.005        # docs/oracles.md B: disc radius, tip length, pad thickness
 
@@ -280,7 +280,7 @@ def test_concurrent_sweep_gives_the_arrays_of_a_serial_loop(tmp_path, monkeypatc
     """Two chunks in flight and each chunk's scenes on threads give exactly what one chunk, one
     scene at a time gives."""
     import importlib
-    caging, sweep_mod = importlib.import_module("cagejax.caging"), importlib.import_module("cagejax.sweep")
+    caging, sweep_mod = importlib.import_module("cagejax.caging"), importlib.import_module("cagejax.sweeps")
     path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 13}}, grid=(32, 32, 16))
     scene, spec, _ = load_sweep(path)
     concurrent = sweep(scene, spec, chunk_size=4)
@@ -425,7 +425,7 @@ def test_parse_sweep_takes_the_hands_sweepable_paths_and_units():
     axis carries its unit."""
     from cagejax.hands import HANDS
     from cagejax.spec import ParamError
-    from cagejax.sweep import parse_sweep
+    from cagejax.sweeps import parse_sweep
     gripper = HANDS["parallel_gripper"].from_params({"width": 0.05})
     robots = HANDS["disc_robots"].from_params({"spread": 0.3})
     assert gripper.sweepable_paths() == list(HANDS["parallel_gripper"].PARAMS)
@@ -472,7 +472,7 @@ def test_a_store_whose_creation_was_interrupted_is_created_afresh(tmp_path):
     """Killed after the empty arrays but before store.json: the directory holds nothing computed, so
     the same sweep starts afresh there; anything else in a directory without store.json is refused."""
     from cagejax.config import load_scene
-    from cagejax.sweep import parse_sweep
+    from cagejax.sweeps import parse_sweep
     path = config(tmp_path, {"width": [0.044, 0.047]})
     scene = load_scene(path)
     spec = parse_sweep({"width": [0.044, 0.047]}, scene.hand)

@@ -17,7 +17,7 @@ from cagejax import candidates, cli
 from cagejax.caging import VERDICTS
 from cagejax.caging3d import check3d
 from cagejax.config import load_sweep
-from cagejax.sweep import BOUND_FIELDS, FIELDS, NOT_COMPUTED, encode, point_scene
+from cagejax.sweeps import BOUND_FIELDS, FIELDS, NOT_COMPUTED, encode, point_scene
 
 GRID = {"resolution": [32, 32, 32]}
 U_HAND = {"type": "u_gripper", "params": {"fingers": 4, "width": 0.061, "finger_length": 0.06, "u_span": 0.04,
@@ -57,7 +57,7 @@ def test_width_sweep_stores_check3d_of_every_point_and_resumes(tmp_path, monkeyp
     interrupted after its first chunk resumes computing only the rest, to the same arrays."""
     import importlib
     from cagejax import store
-    sweep_mod = importlib.import_module("cagejax.sweep")      # cagejax.sweep is also the API function
+    sweep_mod = importlib.import_module("cagejax.sweeps")
     monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
     path = u_config(tmp_path)
     out = tmp_path / "run"

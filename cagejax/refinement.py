@@ -462,7 +462,7 @@ def _sweep_axes(scene: Scene) -> dict:
     raw = (scene.config or {}).get("sweep")
     if not raw:
         return {}
-    from .sweep import POSE_AXES, parse_sweep
+    from .sweeps import POSE_AXES, parse_sweep
     spec = parse_sweep(raw, scene.hand)
     return {n: (min(v), max(v)) for n, v in zip(spec.names, spec.values) if n not in POSE_AXES}
 
