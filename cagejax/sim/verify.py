@@ -40,7 +40,7 @@ def build(scene, spec: VerifySpec) -> tuple[str, dict]:
     return xml, info
 
 
-def prepare(scenes: list, spec: VerifySpec):
+def prepare_simulations(scenes: list, spec: VerifySpec):
     """Models, infos, the tests that run, environments and row labels of a verification (host side)."""
     import mujoco
     if not scenes:
@@ -92,7 +92,7 @@ def verify(scenes: list, spec: VerifySpec = VerifySpec(), on_chunk: Callable | N
     :func:`cagejax.sim.spec.resolve_backend`.
     ``on_chunk(done, total, env_steps, seconds)`` is called after each chunk of environments (for a
     progress bar). :func:`confusion` compares the rows with the geometric verdicts."""
-    models, infos, _, env, rows = prepare(scenes, spec)
+    models, infos, _, env, rows = prepare_simulations(scenes, spec)
     run = backends.run_mjx if resolve_backend(spec.backend) == "mjx" else backends.run_mujoco
     outcomes = run(models, infos, env, spec, on_chunk)
     keys = ROW_KEYS_3D if protocol.dimension_of(env) == 3 else ROW_KEYS
