@@ -335,7 +335,7 @@ def _cmd_run(args) -> int:
                                    f"grasp ({where}): {best[1].verdict}")
         if type(scene.hand).SOFT_THICKNESS is not None and not three:
             softness = minimum_soft_thickness(point_scene(scene, best[0]), tol=2.5e-4, max_checks=12,
-                                              max_refinements=None)
+                                              max_refinements=2)
             if softness.bracket:
                 print(f"  thinnest {softness.parameter} that grasps: {softness.bracket[0] * 1e3:.2f}"
                       f"-{softness.bracket[1] * 1e3:.2f} mm")

@@ -39,18 +39,24 @@ def _with(scene: Scene, name: str, value: float) -> Scene:
 
 
 def minimum_soft_thickness(scene: Scene, tol: float = 1e-4, upper: float | None = None,
-                           max_checks: int = 24, max_refinements: int | None = 0) -> SoftThickness:
+                           max_checks: int = 24, max_refinements: int | None = 0,
+                           max_seconds: float = 3.0) -> SoftThickness:
     """The smallest soft thickness (m) for which ``scene``'s rigid configuration is a certain grasp,
     by bisection on certified checks; see the module docstring. ``upper``: the largest thickness to
     try (default: doubling from the scene's value while the hand stays valid). The scene must be
     caged by its rigid parts (the thickness does not change that). ``max_refinements`` replaces the
     grid's (default 0: checks at the scene's resolution only, so an unknown answer is cheap; None
-    keeps the scene's)."""
+    keeps the scene's). Each check stops refining once the soft condition's certified interval is
+    narrower than ``tol / 2`` (a bracket narrower than ``tol`` needs no finer answer) or after
+    ``max_seconds`` (then ``unknown``, which the bisection closes in on)."""
     name = type(scene.hand).SOFT_THICKNESS
     if name is None:
         raise ValueError(f"hand family {type(scene.hand).name!r} has no soft-thickness parameter")
+    grid = dataclasses.replace(scene.grid, tolerance=max(scene.grid.tolerance, 0.5 * tol),
+                               max_seconds=min(scene.grid.max_seconds, max_seconds))
     if max_refinements is not None:
-        scene = dataclasses.replace(scene, grid=dataclasses.replace(scene.grid, max_refinements=max_refinements))
+        grid = dataclasses.replace(grid, max_refinements=max_refinements)
+    scene = dataclasses.replace(scene, grid=grid)
     history = []
 
     def soft(value):
