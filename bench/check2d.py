@@ -537,7 +537,7 @@ def main(argv=None) -> int:
     print()
     print(summary(rows))
     print()
-    print("sparse engine (cagejax.cspace.sparse, not yet behind cagejax.check) against the dense one:")
+    print("the sparse engine (cagejax.check) against the dense reference (tests/dense_reference.py):")
     print(sparse_table(rows))
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
