@@ -74,12 +74,10 @@ import math
 import time
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
-    _Graph, _Tree, _local_focus
+    _Graph, _Tree, _local_focus, flood_from
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
 from .shapes3d.base import Shape3D
@@ -472,24 +470,6 @@ def _overlapping(tree: _Tree, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray
     return np.concatenate(found_q), np.concatenate(found_c)
 
 
-def _reached(n, src, dst, nodes, seeds) -> np.ndarray:
-    """Mask of the nodes joined to a seed (itself in ``nodes``) through ``nodes`` (undirected edges)."""
-    seeds = seeds[nodes[seeds]]
-    out = np.zeros(n, bool)
-    if not len(seeds):
-        return out
-    keep = nodes[src] & nodes[dst]
-    idx = np.flatnonzero(nodes)
-    local = np.full(n, -1, np.int64)
-    local[idx] = np.arange(len(idx))
-    g = coo_matrix((np.ones(int(keep.sum()), np.int8), (local[src[keep]], local[dst[keep]])),
-                   shape=(len(idx), len(idx))).tocsr()
-    _, lab = connected_components(g, directed=False)
-    full = np.full(n, -1, np.int64)
-    full[idx] = lab
-    return np.isin(full, full[seeds]) & (full >= 0)
-
-
 class _Engine:
     """State of one 3D check: the pose space, the tree of cells, the edge set, the per-step geometries."""
 
@@ -661,32 +641,7 @@ class _Engine:
         """Lazy flood of ``K⁺`` from ``seeds``: ``(k_over, reached, complete)`` masks over cell ids —
         ``reached`` = ``K⁺`` and the leaves next to it — and whether it ran to its end (a cap stopped
         it otherwise: then ``K⁺`` is incomplete and proves nothing)."""
-        t = self.tree
-        self.evaluate(seeds[~t.evaluated[seeds]])
-        while True:
-            n = t.n
-            leaf = t.child[:n] < 0
-            passable = leaf & t.evaluated[:n] & (t.bounds[:n, UPPER_R] >= 0)
-            self.add_edges(np.flatnonzero(passable & ~t.distant[:n]))
-            self.prune_edges()
-            inner = passable & ~t.distant[:n]
-            k_inner = _reached(n, self.src, self.dst, inner, seeds)
-            mark = np.zeros(n, bool)
-            mark[self.dst[k_inner[self.src]]] = True
-            nb = np.flatnonzero(mark)
-            fresh = nb[~t.evaluated[nb]]
-            if not len(fresh):
-                complete = True
-                break
-            if time.perf_counter() > deadline or self.cells > self.spec.max_cells:
-                complete = False
-                break
-            self.evaluate(fresh)
-        reached = k_inner.copy()
-        reached[nb] = True
-        reached[seeds] = True
-        k_over = k_inner | (reached & passable)
-        return k_over, reached, complete
+        return flood_from(self, seeds, deadline)
 
 
 def _focus(g: _Graph, kov, b, seeds, far) -> list:

@@ -671,35 +671,43 @@ class _Engine:
         reached, complete)``: masks over cell ids — ``reached`` = ``K⁺`` and the leaves next to it —
         and whether the flood ran to its end (False when a cap stopped it: then ``K⁺`` is incomplete
         and proves nothing)."""
-        t = self.tree
-        seeds = t.containing(self.q)
-        todo = seeds[~t.evaluated[seeds]]
-        self.evaluate(todo)
-        while True:
-            n = t.n
-            leaf = t.child[:n] < 0
-            passable = leaf & t.evaluated[:n] & (t.bounds[:n, UPPER_R] >= 0)
-            self.add_edges(np.flatnonzero(passable & ~t.distant[:n]))
-            self.prune_edges()
-            # flood through passable cells; distant cells are reached but not expanded
-            inner = passable & ~t.distant[:n]
-            k_inner = _reached(n, self.src, self.dst, inner, seeds)
-            mark = np.zeros(n, bool)
-            mark[self.dst[k_inner[self.src]]] = True
-            nb = np.flatnonzero(mark)
-            fresh = nb[~t.evaluated[nb]]
-            if not len(fresh):
-                complete = True
-                break
-            if time.perf_counter() > deadline or self.cells > self.spec.max_cells:
-                complete = False
-                break
-            self.evaluate(fresh)
-        reached = k_inner.copy()
-        reached[nb] = True
-        reached[seeds] = True
-        k_over = k_inner | (reached & passable)
-        return seeds, k_over, reached, complete
+        seeds = self.tree.containing(self.q)
+        return (seeds,) + flood_from(self, seeds, deadline)
+
+
+def flood_from(eng, seeds: np.ndarray, deadline: float):
+    """The lazy flood of ``K⁺`` from cell ids ``seeds`` over an engine's tree (this module's
+    ``_Engine`` or the 3D one: anything with ``tree``, ``src``/``dst``, ``add_edges``,
+    ``prune_edges``, ``evaluate``, ``cells`` and ``spec.max_cells``): the leaves next to the flood
+    that were never evaluated are evaluated in one batch per round, until none are left or a cap
+    (``deadline``, the cell cap) stops it. Returns ``(k_over, reached, complete)`` masks over cell ids
+    (``reached`` = ``K⁺`` and the leaves next to it) and whether it ran to its end."""
+    t = eng.tree
+    eng.evaluate(seeds[~t.evaluated[seeds]])
+    while True:
+        n = t.n
+        leaf = t.child[:n] < 0
+        passable = leaf & t.evaluated[:n] & (t.bounds[:n, UPPER_R] >= 0)
+        eng.add_edges(np.flatnonzero(passable & ~t.distant[:n]))
+        eng.prune_edges()
+        # flood through passable cells; distant cells are reached but not expanded
+        inner = passable & ~t.distant[:n]
+        k_inner = _reached(n, eng.src, eng.dst, inner, seeds)
+        mark = np.zeros(n, bool)
+        mark[eng.dst[k_inner[eng.src]]] = True
+        nb = np.flatnonzero(mark)
+        fresh = nb[~t.evaluated[nb]]
+        if not len(fresh):
+            complete = True
+            break
+        if time.perf_counter() > deadline or eng.cells > eng.spec.max_cells:
+            complete = False
+            break
+        eng.evaluate(fresh)
+    reached = k_inner.copy()
+    reached[nb] = True
+    reached[seeds] = True
+    return k_inner | (reached & passable), reached, complete
 
 
 def _interval_width(b) -> float:
