@@ -321,8 +321,6 @@ def sparse_measurements(scene, repeats: int) -> dict:
     warm median of ``repeats`` calls, verdict, cells and SDF evaluations, and the same counts for a
     dense grid of the sparse run's finest cells over the whole box (``root_shape · 2^max_level`` cells
     per axis, each evaluated once at the coarsest sample spacing: a lower bound on the dense work)."""
-    import math
-
     from cagejax.cspace import clearance as cl
     from cagejax.caging import check, prepare
 
@@ -336,7 +334,7 @@ def sparse_measurements(scene, repeats: int) -> dict:
         warm.append(time.perf_counter() - t0)
     st = last.stats
     finest = [r * 2 ** l for r, l in zip(st["root_shape"], st["max_level"])]
-    dense_cells = math.prod(finest)
+    dense_cells = st["dense_cells"]                # the uniform grid of those finest cells
     per_config = cl.sdf_evaluations_per_config(prepare(scene).geom)
     return {"verdict": last.verdict, "first_s": first_s, "warm_median_s": statistics.median(warm),
             "cells_evaluated": st["cells_evaluated"], "sdf_evaluations": st["sdf_evaluations"],
