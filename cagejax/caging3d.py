@@ -353,7 +353,7 @@ class PoseSpace3D:
                 qhis.append(qhi)
         r = np.concatenate(rows)
         qlo, qhi = np.concatenate(qlos), np.concatenate(qhis)
-        qi, leaf = _overlapping(tree, qlo, qhi, self.roots(qlo))
+        qi, leaf = tree.overlapping(qlo, qhi, self.roots(qlo))
         return ids[r[qi]], leaf
 
     def _rotation_probes(self, lo: np.ndarray, hi: np.ndarray):
@@ -420,7 +420,7 @@ class PoseSpace3D:
             p = np.concatenate([t, r], 1)
         else:
             p = t
-        _, leaf = _overlapping(tree, p, p + 1e-9, self.roots(p))
+        _, leaf = tree.overlapping(p, p + 1e-9, self.roots(p))
         return np.unique(leaf)
 
     def describe(self) -> str:
@@ -430,44 +430,6 @@ class PoseSpace3D:
             what = "S2/+-" if self.rot.antipodal else "S2"
             return f"R3 x {what} (translations x axis directions of a body of revolution)"
         return "R3 x SO(3) (translations x rotations, q = -q)"
-
-
-def _overlapping(tree: _Tree, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Leaves overlapping the query boxes ``[qlo, qhi)`` (units, ``[Q, d]``), each within the root cell
-    ``root[Q]``: pairs ``(query, leaf)``. As :meth:`_Tree.overlapping`, but each step of the descent
-    visits only the children that overlap (per split axis the lower half, the upper half or both), so
-    the work follows the number of overlaps, not ``2^d`` children per level."""
-    d = tree.lo.shape[1]
-    q = np.arange(len(root))
-    node = np.asarray(root, np.int64)
-    found_q, found_c = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-    while len(q):
-        isleaf = tree.child[node] < 0
-        found_q.append(q[isleaf])
-        found_c.append(node[isleaf])
-        q, node = q[~isleaf], node[~isleaf]
-        if not len(q):
-            break
-        c0 = tree.child[node]
-        mask = (tree.level[c0] - tree.level[node]).astype(np.int64)          # split axes: 1
-        bitpos = np.cumsum(mask, 1) - mask
-        mid = (tree.lo[node] + tree.hi[node]) // 2
-        code = np.zeros(len(q), np.int64)
-        for a in range(d):
-            split = mask[:, a] == 1
-            low = qlo[q, a] < mid[:, a]
-            up = qhi[q, a] > mid[:, a]
-            both = split & low & up
-            code = code + np.where(split & ~low, 1, 0) * (1 << bitpos[:, a])
-            if both.any():
-                rep = np.where(both, 2, 1)
-                second = np.zeros(int(rep.sum()), bool)
-                second[np.cumsum(rep)[both] - 1] = True
-                idx = np.repeat(np.arange(len(q)), rep)
-                q, c0, mask, bitpos, mid = q[idx], c0[idx], mask[idx], bitpos[idx], mid[idx]
-                code = code[idx] + np.where(second, 1, 0) * (1 << bitpos[:, a])
-        node = c0 + code
-    return np.concatenate(found_q), np.concatenate(found_c)
 
 
 class _Engine:

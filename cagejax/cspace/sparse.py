@@ -247,7 +247,11 @@ class _Tree:
 
     def overlapping(self, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Leaves overlapping query boxes ``[qlo, qhi)`` (units, ``[Q, d]``, float or int), each lying
-        within the root cell ``root[Q]``: pairs ``(query, leaf)``."""
+        within the root cell ``root[Q]``: pairs ``(query, leaf)``. Each step of the descent visits only
+        the children that overlap (per split axis the lower half, the upper half or both), so the work
+        follows the number of overlaps, not the ``2^d`` children per level. Shared by every pose space
+        laid out on this tree (the 3D engine's too)."""
+        d = self.lo.shape[1]
         q = np.arange(len(root))
         node = np.asarray(root, np.int64)
         found_q, found_c = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
@@ -258,14 +262,25 @@ class _Tree:
             q, node = q[~isleaf], node[~isleaf]
             if not len(q):
                 break
-            k = self.nchild[node]
-            rep = np.repeat(np.arange(len(q)), k)
-            within = np.arange(len(rep)) - np.repeat(np.cumsum(k) - k, k)
-            cand = self.child[node][rep] + within
-            q = q[rep]
-            lo, hi = self.box_units(cand)
-            keep = np.all((lo < qhi[q]) & (qlo[q] < hi), 1)
-            q, node = q[keep], cand[keep]
+            c0 = self.child[node]
+            mask = (self.level[c0] - self.level[node]).astype(np.int64)          # split axes: 1
+            bitpos = np.cumsum(mask, 1) - mask
+            mid = (self.lo[node] + self.hi[node]) // 2
+            code = np.zeros(len(q), np.int64)
+            for a in range(d):
+                split = mask[:, a] == 1
+                low = qlo[q, a] < mid[:, a]
+                up = qhi[q, a] > mid[:, a]
+                both = split & low & up
+                code = code + np.where(split & ~low, 1, 0) * (1 << bitpos[:, a])
+                if both.any():
+                    rep = np.where(both, 2, 1)
+                    second = np.zeros(int(rep.sum()), bool)
+                    second[np.cumsum(rep)[both] - 1] = True
+                    idx = np.repeat(np.arange(len(q)), rep)
+                    q, c0, mask, bitpos, mid = q[idx], c0[idx], mask[idx], bitpos[idx], mid[idx]
+                    code = code[idx] + np.where(second, 1, 0) * (1 << bitpos[:, a])
+            node = c0 + code
         return np.concatenate(found_q), np.concatenate(found_c)
 
     def neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
