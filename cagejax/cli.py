@@ -175,7 +175,7 @@ def _do_sweep(args):
 
     from . import candidates, report
     from .caging import VERDICTS
-    from .config import check_sweep_memory, fitting_chunk, load_sweep
+    from .config import candidates_spec, check_sweep_memory, fitting_chunk, load_sweep
     from .store import SweepStore, stored_chunk_size
     from .sweeps import DEFAULT_CHUNK, chunks, my_chunks, sweep
     if args.distributed:
@@ -238,7 +238,7 @@ def _do_sweep(args):
     if _dimension(scene) == 3:
         summary["dimension"] = 3
         summary["units"] = {n: u for n, u in zip(spec.names, spec.units)}
-    rows = candidates.pick(ds)
+    rows = candidates.pick(ds, **candidates_spec(scene.config, args.config))
     candidates.write(os.path.join(out, "candidates.csv"), rows)
     summary["candidates"] = [r for r in rows if r["role"] == "candidate"]
     store.write_summary(summary)
@@ -436,7 +436,8 @@ def _cmd_verify(args) -> int:
         scene, spec, store = load(args.target)
         out = args.target
         read_summary(out)                        # the sweep must be finished
-        rows = candidates.pick(store.dataset())
+        from .config import candidates_spec
+        rows = candidates.pick(store.dataset(), **candidates_spec(scene.config, args.target))
     else:
         args.config = args.target
         swept = _do_sweep(args)

@@ -10,6 +10,7 @@ Keys (docs/contracts.md)::
     grid:   {resolution: [nx, ny, ntheta], coarse_levels: 2, max_refinements: 6,
              sample_spacing: null, tolerance: 1e-4, max_cells: 2097152, max_seconds: 60}
     sweep:  {width: {start: 0.04, stop: 0.06, num: 21}, pad_thickness: [0.004, 0.006]}   # optional
+    candidates: {controls: 3, control_margin: 0.001}   # optional: the negative controls (cagejax.candidates)
 
 A 3D object (``object.shape`` in :data:`cagejax.shapes3d.SHAPES_3D`; only the sphere can be checked so
 far) takes a 3D hand (:data:`cagejax.hands3d.HANDS_3D`; the object's dimension decides which
@@ -73,7 +74,7 @@ MAX_HAND_OFFSET = 1e6
 MAX_SPACING_RADII = 1.0
 MIN_SPACING_RADII = 2 * math.pi / 1e6
 
-_TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "refine"}
+_TOP = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "refine", "candidates"}
 _OBJECT = {"shape", "params", "pose"}
 _HAND = {"type", "params", "pose"}
 _GRID = {"resolution", "coarse_levels", "max_refinements", "sample_spacing", "max_cells", "tolerance", "max_seconds"}
@@ -218,6 +219,16 @@ def verify_spec(data: dict | None, source: str = "<config>"):
         raise ConfigError(source, e.key, e.value, e.allowed) from None
 
 
+def candidates_spec(data: dict | None, source: str = "<config>") -> dict:
+    """The config's ``candidates:`` settings as keyword arguments of :func:`cagejax.candidates.pick`
+    (``controls``, ``margin`` m; defaults where absent)."""
+    from .candidates import parse
+    try:
+        return parse((data or {}).get("candidates"))
+    except ParamError as e:
+        raise ConfigError(source, e.key, e.value, e.allowed) from None
+
+
 def refine_spec(data: dict | None, source: str = "<config>", hand_cls=None):
     """The config's ``refine:`` settings (:class:`cagejax.refinement.RefineSpec`; defaults where absent);
     with ``hand_cls``, parameter names are checked against the hand family too."""
@@ -280,6 +291,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
         verify_spec(data, source)
     if "refine" in data:
         refine_spec(data, source, type(hand_obj))
+    candidates_spec(data, source)
     grid_spec = _grid(source, grid)
     rho = shape.circumradius()
     h = grid_spec.sample_spacing
@@ -318,7 +330,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
     return scene
 
 
-_TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify"}
+_TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "candidates"}
 _GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds"}
 QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
 
@@ -395,6 +407,7 @@ def _scene_3d(data: dict, source: str, name: str | None, obj: dict, hand: dict):
     _check_sweep_keys(source, data, hand_obj)        # checked here too: a typo never passes silently
     if "verify" in data:
         verify_spec(data, source)
+    candidates_spec(data, source)
     expect = data.get("expect")
     if expect is not None and expect not in VERDICTS:
         raise ConfigError(source, "expect", expect, f"must be one of {', '.join(VERDICTS)}")
