@@ -185,14 +185,20 @@ def check_sound(geom, cells, rng, truth, raw_hook=None, per_cell=24, both=True):
         raw = c3.evaluate(geom, cp[None], cq[None])
         if raw_hook is not None:
             raw = raw_hook(raw)
-        b = c3.bounds(geom, raw, cp[None], hw, alpha)[:, 0]
+        forms = [c3.bounds(geom, raw, cp[None], hw, alpha)[:, 0]]
+        if raw_hook is None:         # the engine's per-point form too, never looser than the common-δ one
+            cell = c3.evaluate(geom, cp[None], cq[None], cells=(hw, alpha))[:, 0]
+            tiny = 1e-7
+            assert np.all(cell[[0, 3]] >= forms[0][[0, 3]] - tiny) and np.all(cell[[2, 5]] <= forms[0][[2, 5]] + tiny)
+            forms.append(cell)
         t, q = poses_in_cell(rng, cp, cq, hw, alpha, per_cell)
-        for which, (lo, up) in enumerate(((b[0], b[2]), (b[3], b[5]))):
-            overlap, d = truth(t, q, which)
-            tiny = 1e-9
-            bad += int(np.sum(overlap & (lo > tiny)))
-            bad += int(np.sum(~overlap & ((d < lo - tiny) | (d > up + tiny))))
-            checked += [int(np.sum(overlap)), int(np.sum(~overlap))]
+        for b in forms:
+            for which, (lo, up) in enumerate(((b[0], b[2]), (b[3], b[5]))):
+                overlap, d = truth(t, q, which)
+                tiny = 1e-9
+                bad += int(np.sum(overlap & (lo > tiny)))
+                bad += int(np.sum(~overlap & ((d < lo - tiny) | (d > up + tiny))))
+                checked += [int(np.sum(overlap)), int(np.sum(~overlap))]
     assert checked.min() > 0 or not both, checked       # both cases occur
     return bad
 
@@ -265,6 +271,44 @@ def test_bounds_sound_cuboid_with_rotations():
         assert check_sound(geom, cells, rng, cuboid_truth(shape, rigid, soft)) == 0
 
 
+def skeleton_truth(shape, rigid, soft):
+    """Exact distance of a skeleton object (a union of balls, capsules, tori) to ball parts: the
+    object's SDF is exact outside, so ``min_k sdf_O(c_k) − r_k`` over the parts' centres."""
+    skel = shape.skeleton()
+
+    def truth(t, q, which):
+        rows = [np.asarray(rigid.spheres, np.float64)] + ([np.asarray(soft.spheres, np.float64)] if which else [])
+        rows = np.concatenate(rows)
+        local = np.einsum("nji,nkj->nki", quat_matrix(q), rows[None, :, :3] - t[:, None])
+        d = np.min(parts_sdf_np(skel, local) - rows[:, 3], 1)
+        return d < 0, d
+    return truth
+
+
+@pytest.mark.parametrize("shape", [Dumbbell.build(0.012, 0.004, 0.05), Torus.build(0.025, 0.006)],
+                         ids=["dumbbell", "torus"])
+def test_bounds_sound_skeleton_with_rotations(shape):
+    """A skeleton object (each skeleton point moved by its own distance from the origin, not ρ) against
+    balls, in cells with rotations up to 0.8 rad and centres off the hand's origin: the exact
+    distance lies within the bounds at every sampled pose; the per-point form is strictly tighter
+    than the common-δ one somewhere."""
+    rng = np.random.default_rng(12)
+    tighter = 0
+    for _ in range(2):
+        rigid, soft = spheres_hand(rng)
+        geom = c3.geometry(shape, rigid, soft, 0.006, translation_box=[[-0.15] * 3, [0.15] * 3])
+        assert geom.skeleton
+        cells = random_cells(rng, 40, 0.03, 0.003, 0.8) + random_cells(rng, 10, 0.01, 0.001, 0.2)
+        assert check_sound(geom, cells, rng, skeleton_truth(shape, rigid, soft)) == 0
+        pos = np.array([c[0] for c in cells])
+        quat = np.array([c[1] for c in cells])
+        hw, alpha = np.array([c[2] for c in cells]), np.array([c[3] for c in cells])
+        cell = c3.evaluate(geom, pos, quat, cells=(hw, alpha))
+        common = c3.bounds(geom, c3.evaluate(geom, pos, quat), pos, hw, alpha)
+        tighter += int(np.sum(cell[0] > common[0] + 1e-4))
+    assert tighter > 0
+
+
 def test_sample_error_term_is_needed():
     """Dropping the sampling error ``e`` (h/2) from ``lower`` gives unsound bounds on the same scenes."""
     rng = np.random.default_rng(5)
@@ -328,7 +372,11 @@ def test_sphere_in_box_shell_closed_form(use_skeleton):
     np.testing.assert_array_equal(raw[:3], raw[3:])           # no soft parts
     hw, alpha = np.array([0.002, 0.001, 0.003]), 0.2
     b = c3.evaluate(geom, pos[:16], quat[:16], cells=(hw, alpha))
-    np.testing.assert_allclose(b, c3.bounds(geom, raw[:, :16], pos[:16], hw, alpha), atol=1e-7)
+    common = c3.bounds(geom, raw[:, :16], pos[:16], hw, alpha)
+    if use_skeleton:   # the skeleton is the centre (|s| = 0): per-point motion drops the rotation term 2ρ sin(α/2)
+        m = 2 * radius * np.sin(alpha / 2)
+        np.testing.assert_allclose(b[[0, 2]], common[[0, 2]] + [[m], [-m]], atol=2e-6)
+    assert np.all(b[0] >= common[0] - 1e-7) and np.all(b[2] <= common[2] + 1e-7)
     for i in range(16):
         t, _ = poses_in_cell(rng, pos[i], quat[i], hw, alpha, 32)
         d = big - radius - np.max(np.abs(t), 1)

@@ -56,6 +56,23 @@ by at most ``δ`` (``O(q)`` = the object placed at ``q``, a closed set). For eve
 - *Far cells.* The object lies within ``ρ`` of its origin, so ``dist(O(q'), H) >= dist(box, bbox) − ρ``
   for the cell's translation box and the parts' bounding box: ``lower`` is at least that.
 
+*Per-point motion.* The rotation moves a point ``p`` of the object by at most ``κ|p|``, ``κ = 2 sin(α/2)``
+(``|(R' − R) p| = |(R'Rᵀ − I) R p|`` and ``R'Rᵀ`` turns by at most ``α``), and the translation by at
+most ``|w|``; so each sample and each reference point may carry its own motion instead of the common
+``δ``, which only uses ``|p| <= ρ``. With ``v_i = sdf_H(T_q s_i) − r_i``: *free* — a boundary point
+(or skeleton point) ``p`` within ``e`` of ``s_i`` has ``|p| <= min(|s_i| + e, ρ)``, so ``lower = min(min_i
+(v_i − κ·min(|s_i| + e, ρ)) − e, out_m) − |w|``; *blocked* and the distance from above — the sample itself
+lies on the surface (or its ball in the object), so ``upper = min(min_i (v_i + κ|s_i|), in_m) + |w|``.
+For a reference point ``r`` at ``l = Rᵀ(r − t)`` in the object frame, the poses of the cell see it at
+``l' = R'ᵀ(r − t')`` with ``|l' − l| <= |w| + κ|l|`` (and, by the argument above, every point of
+``O(q')`` is within ``|w| + κρ`` of ``O(q)``): each of the two motions alone proves step (ii) or the
+depth argument, so ``m = κ·min(ρ, |l|)`` per point, ``out_m = min_k max_j (sdf_O(l_kj) − m_kj)`` and
+``in_m = min_k min_j (sdf_O(l_kj) + m_kj)`` (``dist(·, O)`` is 1-Lipschitz and ``sdf_O`` never
+overstates it). For skeleton objects and points near the origin this is several times tighter than
+``δ``: a dumbbell's ball is held by its centre, ``|s| = ℓ/2`` against ``ρ = ℓ/2 + R``. The engine's
+cells use this form (:func:`cell_bounds`); :func:`bounds` of the raw terms at the centre is the
+common-``δ`` form.
+
 So for every pose of the cell: if the object is apart from the parts at distance ``d``, ``lower <= d
 <= upper``; if it overlaps them, ``lower <= 0`` (no quantitative claim on a penetration depth; an
 ``upper < 0`` proves the overlap). The nominal clearance ``c = min(obj, out)`` (clipped to ``[lower,
@@ -85,7 +102,7 @@ import numpy as np
 from jax import lax
 
 from ..geometry.parts3d import REFERENCE_POINTS, Parts3D
-from ..poses import motion_bound, quat_normalize, quat_to_matrix
+from ..poses import quat_normalize, quat_to_matrix
 from .clearance import ROUNDING_OPS, rounding_allowance
 
 CHUNKS = (16, 256, 2048)  # configurations per jitted evaluation: few compiled shapes per scene structure
@@ -172,36 +189,61 @@ def _rotations(quat):
     return quat_to_matrix(quat_normalize(quat))
 
 
-def _hand_min_over_samples(rigid: Parts3D, soft: Parts3D, samples, rot, pos):
-    """``min_i sdf_P(T_q s_i) − r_i`` for ``P`` = rigid and soft (``[C]`` each): one ``lax.scan`` over
-    blocks of ``_BLOCK`` samples carrying elementwise minima over the configurations (memory
-    ``_BLOCK × C × primitives``)."""
+def _hand_min_over_samples(rigid: Parts3D, soft: Parts3D, samples, rot, pos, kappa, e, radius):
+    """Per part set ``P`` (rigid, then soft) the three minima over the samples ``(s_i, r_i)`` of
+    ``v_i = sdf_P(T_q s_i) − r_i`` (``[C]`` each): ``min v_i``, ``min v_i − κ·min(|s_i| + e, ρ)`` and
+    ``min v_i + κ|s_i|``, ``κ[C]`` the rotation factor ``2 sin(α/2)`` of each cell (0 for a single
+    pose: the three agree), ``e`` the covering error, ``ρ`` the circumradius. One ``lax.scan`` over blocks of ``_BLOCK`` samples carrying elementwise minima over the
+    configurations (memory ``_BLOCK × C × primitives``)."""
     def body(carry, blk):                                            # blk: [K, 4]
         w = jnp.einsum("cij,kj->kci", rot, blk[:, :3]) + pos[None]     # [K, C, 3], hand frame
         r = blk[:, 3:4]
-        vr = jnp.min(rigid.sdf(w) - r, axis=0)
-        vs = jnp.min(soft.sdf(w) - r, axis=0)
-        return (jnp.minimum(carry[0], vr), jnp.minimum(carry[1], vs)), None
+        norm = jnp.sqrt(jnp.sum(blk[:, :3] * blk[:, :3], axis=1))[:, None]
+        m_lo = jnp.minimum(norm + e, radius) * kappa[None]               # [K, C]
+        m_hi = norm * kappa[None]
+        out = []
+        for parts, k in ((rigid, 0), (soft, 3)):
+            v = parts.sdf(w) - r
+            out += [jnp.minimum(carry[k], jnp.min(v, axis=0)), jnp.minimum(carry[k + 1], jnp.min(v - m_lo, axis=0)),
+                    jnp.minimum(carry[k + 2], jnp.min(v + m_hi, axis=0))]
+        return tuple(out), None
 
     inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
-    (obj_r, obj_s), _ = lax.scan(body, (inf, inf), samples.reshape(-1, _BLOCK, 4))
-    return obj_r, obj_s
+    mins, _ = lax.scan(body, (inf,) * 6, samples.reshape(-1, _BLOCK, 4))
+    return mins
 
 
-def _object_terms(shape, parts: Parts3D, rot, pos):
-    """``out`` and ``in`` (``[C]`` each): per active part the max / min of the object's SDF over its
-    reference points seen from the object, ``Rᵀ (r − t)``, then the min over the parts."""
+def _object_terms(shape, parts: Parts3D, rot, pos, kappa, radius):
+    """``(out, out_moved, in_moved)`` (``[C]`` each) of ``parts``: per active part the max (``out``) /
+    min (``in``) over its reference points ``r_j`` of the object's SDF seen from the object, ``l_j =
+    Rᵀ (r_j − t)``, then the min over the parts; the *moved* forms take ``m_j = κ·min(ρ, |l_j|)`` off
+    each point's value (``out``) or add it (``in``): how far ``l_j`` can move, in the object frame, for
+    the rotations of the cell (module docstring)."""
     refs = parts.reference_points()                                  # [P, 8, 3]
     if refs.shape[0] == 0:
         inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
-        return inf, inf
+        return inf, inf, inf
     d = refs[:, :, None, :] - pos[None, None]                         # [P, 8, C, 3]
     local = jnp.einsum("cji,pkcj->pkci", rot, d)                       # Rᵀ d
     v = shape.sdf(local)                                               # [P, 8, C]
+    m = jnp.minimum(jnp.sqrt(jnp.sum(local * local, axis=-1)), radius) * kappa
     act = parts.active()[:, None]
-    hi = jnp.where(act, jnp.max(v, axis=1), jnp.inf)
-    lo = jnp.where(act, jnp.min(v, axis=1), jnp.inf)
-    return jnp.min(hi, axis=0), jnp.min(lo, axis=0)
+    out = jnp.where(act, jnp.max(v, axis=1), jnp.inf)
+    out_m = jnp.where(act, jnp.max(v - m, axis=1), jnp.inf)
+    in_m = jnp.where(act, jnp.min(v + m, axis=1), jnp.inf)
+    return jnp.min(out, axis=0), jnp.min(out_m, axis=0), jnp.min(in_m, axis=0)
+
+
+def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat, kappa, e, radius):
+    """``[12, C]``: per part set (rigid, then rigid ∪ soft) the rows ``obj, obj lowered, obj raised,
+    out, out moved, in moved`` (:func:`_hand_min_over_samples`, :func:`_object_terms`)."""
+    rot = _rotations(quat)
+    mins = _hand_min_over_samples(rigid, soft, samples, rot, pos, kappa, e, radius)
+    obj_r, obj_s = mins[:3], mins[3:]
+    out_r = _object_terms(shape, rigid, rot, pos, kappa, radius)
+    out_s = _object_terms(shape, soft, rot, pos, kappa, radius)
+    both = [jnp.minimum(a, b) for a, b in zip(obj_r + out_r, obj_s + out_s)]
+    return jnp.stack(list(obj_r + out_r) + both)
 
 
 @jax.jit
@@ -209,12 +251,11 @@ def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at the object poses
     ``pos[C, 3]`` (m), ``quat[C, 4]`` (``w x y z``; hand frame). ``samples[M, 4]``: object-frame points
     and radii (module docstring), ``M`` a multiple of 16. Pure and traceable; float32 in the engine."""
-    rot = _rotations(quat)
-    obj_r, obj_soft = _hand_min_over_samples(rigid, soft, samples, rot, pos)
-    out_r, in_r = _object_terms(shape, rigid, rot, pos)
-    out_s, in_s = _object_terms(shape, soft, rot, pos)
-    return jnp.stack([obj_r, out_r, in_r, jnp.minimum(obj_r, obj_soft), jnp.minimum(out_r, out_s),
-                      jnp.minimum(in_r, in_s)])
+    t = _terms(shape, rigid, soft, samples, pos, quat, jnp.zeros(pos.shape[:1], pos.dtype), 0.0, jnp.inf)
+    return t[jnp.array(_NOMINAL_ROWS)]
+
+
+_NOMINAL_ROWS = (0, 3, 5, 6, 9, 11)      # obj, out, in (= in moved by 0) of each part set in _terms
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,38 +310,45 @@ def sdf_evaluations_per_config(geom: Geometry3D) -> int:
     return int(geom.samples.shape[0]) * parts + REFERENCE_POINTS * parts
 
 
-@jax.jit
-def _bounds(raw, pos, hw, delta, e, radius, bbox_rigid, bbox_all, in_cap, eps):
-    """``[6, C]`` lower, nominal, upper (rigid, then rigid ∪ soft) from the raw terms at cell centres
-    ``pos[C, 3]`` with per-cell half-widths ``hw[C, 3]`` and motion bounds ``delta[C]`` (module
+def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
+    """``[6, C]`` lower, nominal, upper (rigid, then rigid ∪ soft) of the cells centred at ``pos[C, 3]``
+    with translation half-widths ``hw[C, 3]`` from their terms ``[12, C]`` (:func:`_terms`; module
     docstring; float32, ``eps`` covers the rounding)."""
     res = []
-    for obj, out, inn, bbox in ((raw[0], raw[1], raw[2], bbox_rigid), (raw[3], raw[4], raw[5], bbox_all)):
-        lower = jnp.minimum(obj - e, out) - delta - eps
+    tw = jnp.sqrt(jnp.sum(hw * hw, axis=-1))                           # translation half-diagonal
+    for k, bbox in ((0, bbox_rigid), (6, bbox_all)):
+        obj, obj_lo, obj_hi, out, out_m, in_m = (terms[k + j] for j in range(6))
+        lower = jnp.minimum(obj_lo - e, out_m) - tw - eps
         gap = jnp.maximum(jnp.maximum(bbox[0] - (pos + hw), (pos - hw) - bbox[1]), 0.0)
         far = jnp.sqrt(jnp.sum(gap * gap, axis=-1))                     # translation box to parts' box
         lower = jnp.maximum(lower, far - radius - eps)
-        upper = jnp.minimum(obj, jnp.where(inn < in_cap, inn, jnp.inf)) + delta + eps
+        upper = jnp.minimum(obj_hi, jnp.where(in_m < in_cap, in_m, jnp.inf)) + tw + eps
         nominal = jnp.clip(jnp.minimum(obj, out), lower, upper)
         res += [lower, nominal, upper]
     return jnp.stack(res)
 
 
-def _bound_args(geom: Geometry3D, half_widths, alpha, n: int | None = None):
-    """Per-configuration arguments of :func:`_bounds`: translation half-widths ``[n, 3]`` and motion
-    bounds ``δ[n]`` (m, float64 on the host, then float32), from ``half_widths`` (``[3]`` or ``[n, 3]``)
-    and rotation radii ``alpha`` (rad, a scalar or ``[n]``); ``n`` = 1 when not given."""
+@jax.jit
+def cell_bounds(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat, hw, kappa, e, radius, bbox_rigid,
+                bbox_all, in_cap, eps):
+    """``[6, C]`` certified bounds of the cells centred at ``pos[C, 3]``, ``quat[C, 4]`` with translation
+    half-widths ``hw[C, 3]`` (m) and rotation factors ``kappa[C] = 2 sin(α/2)`` (α the cell's geodesic
+    radius): each sample and reference point moved by its own distance from the object's origin
+    (module docstring, *per-point motion*)."""
+    terms = _terms(shape, rigid, soft, samples, pos, quat, kappa, e, radius)
+    return _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps)
+
+
+def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
+    """Per-cell arguments ``(hw[n, 3], κ[n])`` (float32) from ``half_widths`` (m; ``[3]`` or ``[n, 3]``)
+    and rotation radii ``alpha`` (rad; a scalar or ``[n]``), and the scalars of :func:`_bounds`."""
     f32 = np.float32
-    hw = np.asarray(half_widths, np.float64)
-    a = np.asarray(alpha, np.float64)
-    if n is None:
-        n = max(1, len(hw) if hw.ndim == 2 else 1, a.size if a.ndim else 1)
-    hw = np.broadcast_to(hw, (n, 3))
-    a = np.broadcast_to(a, (n,))
-    delta = np.asarray(motion_bound(hw, a, geom.radius), np.float64)
-    # float32 rounding of δ, e and ρ is covered by the allowance's final subtractions
-    return (hw.astype(f32), delta.astype(f32), f32(geom.sample_error), f32(geom.radius),
-            geom.bbox_rigid.astype(f32), geom.bbox_all.astype(f32), f32(geom.in_cap), f32(geom.rounding))
+    hw = np.broadcast_to(np.asarray(half_widths, np.float64), (n, 3))
+    kappa = 2.0 * np.sin(0.5 * np.minimum(np.broadcast_to(np.asarray(alpha, np.float64), (n,)), math.pi))
+    # float32 rounding of κ, e and ρ is covered by the allowance's final subtractions
+    scalars = dict(e=f32(geom.sample_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
+                   radius=f32(geom.radius), in_cap=f32(geom.in_cap), eps=f32(geom.rounding))
+    return hw.astype(f32), kappa.astype(f32), scalars
 
 
 def _check_limit(geom: Geometry3D, pos: np.ndarray, half_widths=0.0) -> None:
@@ -315,29 +363,29 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
     fixed chunks (``CHUNKS``; the last one padded by repeating a pose). With ``cells = (half_widths,
     α)`` the poses are cell centres of translation half-widths ``half_widths`` (m; ``[3]`` for all the
     cells or ``[N, 3]`` one row per cell) and rotation radius ``α`` (rad, geodesic; a scalar or
-    ``[N]``) and the result is their certified :func:`bounds` instead, computed on the device in the
-    same pass."""
+    ``[N]``) and the result is their certified bounds instead (:func:`cell_bounds`: each point moved
+    by its own distance from the origin, at least as tight as :func:`bounds` of the raw terms)."""
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     quat = np.asarray(quat, np.float64).reshape(-1, 4)
     n = len(pos)
     _check_limit(geom, pos, 0.0 if cells is None else cells[0])
     chunk = next((c for c in CHUNKS if n <= c), CHUNKS[-1])
-    extra = _bound_args(geom, *cells, n=n) if cells is not None and n else None
+    per_cell = _cell_args(geom, *cells, n=n) if cells is not None and n else None
     samples = jnp.asarray(geom.samples)
     pending = []
     for s in range(0, n, chunk):
-        p, q = pos[s:s + chunk], quat[s:s + chunk]
-        ex = None if extra is None else [extra[0][s:s + chunk], extra[1][s:s + chunk]]
-        if len(p) < chunk:
-            fill = chunk - len(p)
-            p = np.concatenate([p, np.repeat(p[-1:], fill, 0)], 0)
-            q = np.concatenate([q, np.repeat(q[-1:], fill, 0)], 0)
-            if ex is not None:
-                ex = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in ex]
-        p, q = jnp.asarray(p.astype(np.float32)), jnp.asarray(q.astype(np.float32))
-        raw = raw_clearance(geom.shape, geom.rigid, geom.soft, samples, p, q)
-        pending.append(raw if extra is None else _bounds(raw, p, jnp.asarray(ex[0]), jnp.asarray(ex[1]),
-                                                         *extra[2:]))
+        rows = [pos[s:s + chunk], quat[s:s + chunk]]
+        if per_cell is not None:
+            rows += [per_cell[0][s:s + chunk], per_cell[1][s:s + chunk]]
+        if len(rows[0]) < chunk:
+            fill = chunk - len(rows[0])
+            rows = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in rows]
+        p, q = jnp.asarray(rows[0].astype(np.float32)), jnp.asarray(rows[1].astype(np.float32))
+        if per_cell is None:
+            pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, samples, p, q))
+        else:
+            pending.append(cell_bounds(geom.shape, geom.rigid, geom.soft, samples, p, q, jnp.asarray(rows[2]),
+                                       jnp.asarray(rows[3]), **per_cell[2]))
     if not pending:
         return np.empty((N_RAW, 0), np.float32)
     return np.concatenate([np.asarray(r) for r in pending], 1)[:, :n]
@@ -347,9 +395,16 @@ def bounds(geom: Geometry3D, raw, pos, half_widths, alpha) -> np.ndarray:
     """``[6, N]``: lower, nominal, upper clearance for the rigid parts, then for rigid ∪ soft, of the
     cells centred at ``pos[N, 3]`` with raw terms ``raw[6, N]`` (:func:`evaluate` at the centres),
     translation half-widths ``half_widths`` (m; ``[3]`` or ``[N, 3]``) and rotation radius ``α`` (rad; a
-    scalar or ``[N]``; 0 and zero widths: a single pose). Certified as in the module docstring, the
-    far-cell rule included."""
+    scalar or ``[N]``; 0 and zero widths: a single pose), every point moved by the motion bound of
+    the circumradius ``ρ`` (``2ρ sin(α/2)``; the module docstring's certificate with ``|s| = ρ``).
+    Certified, the far-cell rule included; :func:`evaluate` with ``cells`` is at least as tight."""
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     _check_limit(geom, pos, half_widths)
-    return np.asarray(_bounds(jnp.asarray(raw, jnp.float32), jnp.asarray(pos, jnp.float32),
-                              *_bound_args(geom, half_widths, alpha, n=len(pos))))
+    hw, kappa, scalars = _cell_args(geom, half_widths, alpha, len(pos))
+    raw = np.asarray(raw, np.float64)
+    m = kappa.astype(np.float64) * geom.radius
+    terms = []
+    for obj, out, inn in (raw[0:3], raw[3:6]):
+        terms += [obj, obj - m, obj + m, out, out - m, inn + m]
+    return np.asarray(_bounds(jnp.asarray(np.stack(terms), jnp.float32), jnp.asarray(pos, jnp.float32),
+                              jnp.asarray(hw), **scalars))
