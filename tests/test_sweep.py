@@ -334,9 +334,12 @@ def test_candidates_are_deep_in_the_region_and_controls_just_outside(tmp_path, m
     assert float(cand[0]["region_distance"]) >= float(cand[-1]["region_distance"])
     for r in ctrl:
         assert r["verdict"] in ("cage_only", "not_caged") and 0.050 <= float(r["width"]) <= 0.060
-    # the nearest certain escape (past 2R + 2t = 0.056) is always among the controls
+    # the nearest certain escape (past 2R + 2t = 0.056) with the control margin (an escape clearance of at
+    # least cagejax.candidates.DEFAULT_MARGIN, where the sweep has one) is always among the controls
     ds = cagejax.load(str(out))
-    escapes = ds["width"].values[ds["verdict"].values == cagejax.caging.VERDICTS.index("not_caged")]
+    not_caged = ds["verdict"].values == cagejax.caging.VERDICTS.index("not_caged")
+    wide = not_caged & (ds["escape_clearance"].values >= cagejax.candidates.DEFAULT_MARGIN)
+    escapes = ds["width"].values[wide if wide.any() else not_caged]
     assert [float(r["width"]) for r in ctrl if r["verdict"] == "not_caged"] == [pytest.approx(escapes.min())]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["candidates"][0]["width"] == float(cand[0]["width"])
