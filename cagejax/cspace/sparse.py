@@ -283,28 +283,85 @@ class _Tree:
             node = c0 + code
         return np.concatenate(found_q), np.concatenate(found_c)
 
+    def _key_layout(self):
+        """Bit layout of the integer key of a cell ``(level, index)`` (:meth:`find`): per axis a shift
+        for its level and one for its index; None when the keys would not fit in 63 bits."""
+        if not hasattr(self, "_layout"):
+            sp = self.space
+            widths = []
+            for a in range(sp.ndim):
+                widths += [int(sp.max_level[a]).bit_length(), int(sp.total_units()[a] - 1).bit_length()]
+            shifts = np.cumsum([0] + widths[:-1]).astype(np.int64)
+            self._layout = (shifts[0::2], shifts[1::2]) if sum(widths) <= 63 else None
+            self._keys_n, self._keys, self._key_ids = 0, np.zeros(0, np.int64), np.zeros(0, np.int64)
+        return self._layout
+
+    def _key(self, level, index) -> np.ndarray:
+        lsh, ish = self._layout
+        return np.sum((np.asarray(level, np.int64) << lsh) | (np.asarray(index, np.int64) << ish), -1)
+
+    def find_keys(self, keys: np.ndarray) -> np.ndarray:
+        """Ids of the cells with keys ``keys`` (:meth:`_key`; -1 where the tree has no such cell). The
+        sorted keys of all cells are kept and merged with those of the cells made since the last call
+        (cells are never removed)."""
+        if self._keys_n < self.n:
+            new = np.arange(self._keys_n, self.n)
+            k = self._key(self.level[new], self.index[new])
+            o = np.argsort(k)
+            at = np.searchsorted(self._keys, k[o])
+            self._keys = np.insert(self._keys, at, k[o])
+            self._key_ids = np.insert(self._key_ids, at, new[o])
+            self._keys_n = self.n
+        at = np.minimum(np.searchsorted(self._keys, keys), max(len(self._keys) - 1, 0))
+        return np.where(self._keys[at] == keys, self._key_ids[at], -1)
+
     def neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Face-adjacency pairs ``(cell, leaf)``: every leaf sharing a face (a positive-measure piece of
-        one) with each cell of ``ids`` (periodic axes wrap; none beyond the box's other faces)."""
+        one) with each cell of ``ids`` (periodic axes wrap; none beyond the box's other faces). Across
+        each face, the cell of the same levels next to it is looked up by its key first: when the tree
+        has it and it is a leaf, it is the only leaf there; otherwise the leaves overlapping a one-unit
+        slab beyond the face are searched from it (or, if the tree has no such cell, from the root
+        cell)."""
         sp = self.space
+        ids = np.asarray(ids, np.int64)
         total = sp.total_units()
         per_root = sp.units_per_root()
-        lo, hi = self.box_units(ids)
+        keyed = self._key_layout() is not None
+        level = self.level[ids].astype(np.int64)
+        index = self.index[ids]
+        if keyed:
+            key = self._key(level, index)
         src, dst = [], []
         for a in range(sp.ndim):
+            count = np.int64(sp.root_shape[a]) << level[:, a]       # cells along axis a at each cell's level
             for s in (-1, 1):
+                j = index[:, a] + s
+                if sp.periodic[a]:
+                    j = j % count
+                    rows = np.arange(len(ids))
+                else:
+                    rows = np.flatnonzero((j >= 0) & (j < count))
+                    j = j[rows]
+                if keyed:
+                    same = self.find_keys(key[rows] + ((j - index[rows, a]) << self._layout[1][a]))
+                    direct = same >= 0
+                    direct[direct] = self.child[same[direct]] < 0
+                    src.append(ids[rows[direct]])
+                    dst.append(same[direct])
+                    rows, same = rows[~direct], same[~direct]
+                else:
+                    same = np.full(len(rows), -1, np.int64)
+                if not len(rows):
+                    continue
+                lo, hi = self.box_units(ids[rows])
                 qlo, qhi = lo.copy(), hi.copy()
                 qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
                 if sp.periodic[a]:
                     qlo[:, a] %= total[a]
-                    ok = np.ones(len(ids), bool)
-                else:
-                    ok = (qlo[:, a] >= 0) & (qlo[:, a] < total[a])
                 qhi[:, a] = qlo[:, a] + 1
-                qlo, qhi = qlo[ok], qhi[ok]
                 root = np.ravel_multi_index(tuple((qlo // per_root).T), sp.root_shape)
-                qi, leaf = self.overlapping(qlo, qhi, root)
-                src.append(ids[ok][qi])
+                qi, leaf = self.overlapping(qlo, qhi, np.where(same >= 0, same, root))
+                src.append(ids[rows[qi]])
                 dst.append(leaf)
         return np.concatenate(src), np.concatenate(dst)
 
