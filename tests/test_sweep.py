@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 import cagejax
+import cagejax.candidates
 from cagejax import cli
 from cagejax.caging import VERDICTS
 from cagejax.config import ConfigError, load_sweep
