@@ -979,45 +979,59 @@ def rasterize(tree: _Tree, shape: tuple[int, ...], level: int, masks: dict) -> t
     bounds (so its lower / upper bound still holds over it), is in ``over`` if any of them is and in
     ``under`` / ``nominal`` only if all of them are; a leaf coarser than a grid cell gives it its own
     values. Cells whose leaves were never evaluated are NaN; distant cells (``upper = inf``) get their
-    lower bound as nominal value."""
+    lower bound as nominal value.
+
+    A leaf no finer than the grid along every axis covers whole grid cells, each of them alone: those
+    are written directly; only the grid cells split among finer leaves are reduced over their leaves."""
     n = tree.n
     leaves = np.flatnonzero(tree.child[:n] < 0)
     d = len(shape)
     size = int(np.prod(shape))
-    rigid = np.full((3, size), np.nan, np.float32)      # lower, nominal, upper: rigid parts
-    soft = np.full((3, size), np.nan, np.float32)       # … rigid ∪ soft parts
-    is_in = {k: np.zeros(n, bool) for k in masks}
-    for k, ids in masks.items():
-        is_in[k][ids] = True
-    over = np.zeros(size, bool)
-    not_all = {k: np.zeros(size, bool) for k in masks if k != "over"}
     b = tree.bounds[leaves]
     b = np.where(~tree.evaluated[leaves, None], np.nan, b)
     for r in (NOMINAL_R, NOMINAL_S):
         b[:, r] = np.where(np.isinf(b[:, r]), b[:, r - 1], b[:, r])
+    is_in = {}
+    for k, ids in masks.items():
+        is_in[k] = np.zeros(n, bool)
+        is_in[k][ids] = True
+        is_in[k] = is_in[k][leaves]
+    # the grid cells of each leaf: a box of span[a] cells from start[a], by groups of one level
     lv = tree.level[leaves].astype(np.int64)
     code = lv @ (np.int64(64) ** np.arange(d))
-    for c in np.unique(code):
-        sel = code == c
-        l = lv[np.flatnonzero(sel)[0]]
+    order = np.argsort(code, kind="stable")
+    bounds_at = np.flatnonzero(np.r_[True, code[order][1:] != code[order][:-1], True])
+    strides = np.array([int(np.prod(shape[a + 1:], dtype=np.int64)) for a in range(d)], np.int64)
+    owner = np.full(size, len(leaves), np.int64)      # the leaf covering each grid cell alone; else none
+    part_cells, part_leaves = [], []
+    for g in range(len(bounds_at) - 1):
+        sel = order[bounds_at[g]:bounds_at[g + 1]]
+        shift = level - lv[sel[0]]
         idx = tree.index[leaves[sel]]
-        start = np.where(l <= level, idx << np.maximum(level - l, 0), idx >> np.maximum(l - level, 0))
-        span = np.where(l <= level, 1 << np.maximum(level - l, 0), 1)
+        start = np.where(shift >= 0, idx << np.maximum(shift, 0), idx >> np.maximum(-shift, 0))
+        span = 1 << np.maximum(shift, 0)
         offs = np.stack(np.meshgrid(*[np.arange(k) for k in span], indexing="ij"), -1).reshape(-1, d)
-        cells = np.ravel_multi_index(tuple((start[:, None, :] + offs[None]).reshape(-1, d).T), shape)
-        rep = lambda a: np.repeat(a, len(offs), 0)  # noqa: E731
-        bb = rep(b[sel])
-        for rows, first in ((rigid, LOWER_R), (soft, LOWER_S)):
-            np.fmin.at(rows[0], cells, bb[:, first])
-            np.fmax.at(rows[1], cells, bb[:, first + 1])
-            np.fmax.at(rows[2], cells, bb[:, first + 2])
-        ids = leaves[sel]
-        if "over" in masks:
-            np.logical_or.at(over, cells, rep(is_in["over"][ids]))
-        for k in not_all:
-            np.logical_or.at(not_all[k], cells, rep(~is_in[k][ids]))
-    fields = np.concatenate([rigid, soft]).reshape((6,) + tuple(shape))
-    out = {k: ~v.reshape(shape) for k, v in not_all.items()}
-    if "over" in masks:
-        out["over"] = over.reshape(shape)
-    return fields, out
+        cells = (start @ strides)[:, None] + (offs @ strides)[None]          # [leaves, cells of each]
+        if np.all(shift >= 0):       # whole grid cells, each covered by this leaf alone
+            owner[cells] = sel[:, None]
+        else:
+            part_cells.append(cells.ravel())
+            part_leaves.append(np.repeat(sel, cells.shape[1]))
+    fields = np.ascontiguousarray(np.concatenate([b, np.full((1, 6), np.nan, np.float32)])[owner].T)
+    out = {k: np.r_[is_in[k], False][owner] for k in masks}
+    if part_cells:                   # grid cells split among finer leaves: reduced over them
+        cp, lp = np.concatenate(part_cells), np.concatenate(part_leaves)
+        bp = b[lp]
+        for first in (LOWER_R, LOWER_S):     # fmin / fmax skip the NaN of unevaluated leaves
+            np.fmin.at(fields[first], cp, bp[:, first])
+            np.fmax.at(fields[first + 1], cp, bp[:, first + 1])
+            np.fmax.at(fields[first + 2], cp, bp[:, first + 2])
+        for k in masks:
+            if k == "over":
+                np.logical_or.at(out[k], cp, is_in[k][lp])
+            else:                    # in the mask only if all of them are
+                np.logical_or.at(out[k], cp, ~is_in[k][lp])     # here: some leaf is not in it
+                part = np.zeros(size, bool)
+                part[cp] = True
+                out[k][part] = ~out[k][part]
+    return fields.reshape((6,) + tuple(shape)), {k: v.reshape(shape) for k, v in out.items()}
