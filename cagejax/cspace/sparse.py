@@ -59,6 +59,7 @@ LOWER_R, NOMINAL_R, UPPER_R, LOWER_S, NOMINAL_S, UPPER_S = range(6)   # rows of 
 SPACING_STEPS = 1   # halvings of the boundary sample spacing allowed beyond one per level of refinement
 BURST = 1           # refinements of a chosen cell in a row before the flood is redone
 PENETRATION_PASSES = 16  # passes of the search for the escape clearance of a closed cage
+ROOT_BATCH_FRACTION = 8  # the root cells are evaluated in one batch if at most max_cells / this many
 
 
 # --------------------------------------------------------------------------------------------------
@@ -871,6 +872,12 @@ def run(prep, hand: int, spec) -> Outcome:
     caged = soft = None
     rounds = 0
     t = eng.tree
+    # the root cells in one batch, when few: the flood would otherwise evaluate them shell by shell
+    # around q_obj, one small kernel call per shell (it reaches most of them in the paper's scenes);
+    # evaluated cells the flood does not reach change nothing it decides
+    roots = np.arange(int(np.prod(eng.space.root_shape)))
+    if len(roots) <= spec.max_cells // ROOT_BATCH_FRACTION:
+        eng.evaluate(roots[~t.evaluated[roots]])
     while True:
         rounds += 1
         seeds, k_over, reached, complete = eng.flood(deadline)
