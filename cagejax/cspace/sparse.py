@@ -703,40 +703,54 @@ class _Engine:
     def penetration(self, seeds: np.ndarray, deadline: float) -> tuple[float, float]:
         """The escape clearance of a closed cage (negative: the least penetration of the rigid parts an
         escape needs) over the nominal values of the cells, by a widest-path search through the
-        blocked cells around the cage, evaluated as it reaches them (at their current level): with
+        blocked cells around the cage, evaluated as it reaches them (at their current level). The
+        first pass lists the neighbours of every evaluated cell and evaluates the new ones; then, with
         ``v`` the nominal bottleneck from ``q_obj`` to a distant cell over the evaluated cells and the
-        edges listed so far (-inf while there is no such path), the cells joined to ``q_obj`` through
-        nominal values above ``v`` could raise it: their neighbours are listed and the unevaluated
-        ones evaluated, and the search goes on until that adds nothing, for at most
-        ``PENETRATION_PASSES`` passes (each rebuilds the graph of every evaluated cell; the last
-        ``v`` is then a lower estimate, the reported value stays within its certified interval) or
-        until a cap stops it. Returns
+        edges listed so far, the cells joined to ``q_obj`` through nominal values above ``v`` could
+        raise it: their neighbours are listed and the unevaluated ones evaluated (every evaluated
+        cell's again while ``v`` is -inf: no path yet), and the search goes on until that adds
+        nothing — then ``v`` is the widest path over all the leaves — for at most
+        ``PENETRATION_PASSES`` passes (the graph of every evaluated cell is rebuilt after a pass that
+        added something; the last ``v`` is then a lower estimate, the reported value stays within its
+        certified interval) or until a cap stops it. A first pass that evaluated no new cell ends the
+        search: every later region would be part of cells already listed. Returns
         ``(v, lower)``: ``lower`` = the same bottleneck of the lower bounds, a certified lower bound
         of the escape clearance (every chain of face-adjacent cells holds a continuous path)."""
         t = self.tree
+        region = None                        # None: every evaluated cell
+        g = None
         for k in range(PENETRATION_PASSES):
             n = t.n
             ev = (t.child[:n] < 0) & t.evaluated[:n]
-            g = _Graph(n, self.src, self.dst, ev)
-            b = t.bounds[g.ids].astype(np.float64)
-            far = t.distant[g.ids]
-            sd = g.local[seeds]
-            sd = sd[sd >= 0]
-            everything = np.ones(g.m, bool)
-            v = g.bottleneck(everything, b[:, NOMINAL_R], sd, far)
-            region = np.zeros(n, bool)
-            region[g.ids[g.reached(b[:, NOMINAL_R] > v, sd)]] = True
-            if not math.isfinite(v):         # no way out yet: list the neighbours of every evaluated cell
+            everywhere = region is None
+            if everywhere:                   # no way out yet: list the neighbours of every evaluated cell
                 region = ev
             ask = np.flatnonzero(region & ~t.queried[:n] & ~t.distant[:n])
             self.add_edges(ask)
             nxt = self.dst[region[self.src]]
             fresh = np.unique(nxt[~t.evaluated[nxt]])
-            if not (len(ask) or len(fresh)) or k == PENETRATION_PASSES - 1 or time.perf_counter() > deadline \
-                    or self.cells > self.spec.max_cells:
+            stop = k == PENETRATION_PASSES - 1 or time.perf_counter() > deadline or self.cells > self.spec.max_cells
+            if len(fresh) and not stop:
+                self.evaluate(fresh)         # evaluating splits nothing: the edges stay those of leaves
+                ev[fresh] = True
+            else:
+                fresh = fresh[:0]
+            if g is None or len(ask) or len(fresh):      # else the graph is the same as the last pass's
+                g = _Graph(n, self.src, self.dst, ev)
+                b = t.bounds[g.ids].astype(np.float64)
+                far = t.distant[g.ids]
+                sd = g.local[seeds]
+                sd = sd[sd >= 0]
+                everything = np.ones(g.m, bool)
+                v = g.bottleneck(everything, b[:, NOMINAL_R], sd, far)
+            # done when nothing changed, or when every evaluated cell was listed and none of their
+            # neighbours was new (a later pass's region, a part of them, would add nothing)
+            if stop or not (len(ask) or len(fresh)) or (everywhere and not len(fresh)):
                 break
-            self.evaluate(fresh)
-            self.prune_edges()
+            region = None
+            if math.isfinite(v):
+                region = np.zeros(t.n, bool)
+                region[g.ids[g.reached(b[:, NOMINAL_R] > v, sd)]] = True
         return v, g.bottleneck(everything, b[:, LOWER_R], sd, far)
 
     def flood(self, deadline: float):
