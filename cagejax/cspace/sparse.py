@@ -413,6 +413,87 @@ def _reached(n, src, dst, nodes, seeds) -> np.ndarray:
     return np.isin(lab, lab[seeds]) & (lab >= 0)
 
 
+WIDEST_DIRECT = 20_000   # edges: below this many, :func:`_widest` takes the spanning tree at once
+
+
+def _widest(value, a, b, is_seed, is_goal) -> float:
+    """Max over paths from a seed to a goal of the least ``value`` (finite or +inf) of the nodes on
+    the path, -inf if none, on the undirected graph of edges ``a``–``b`` (node masks ``is_seed``,
+    ``is_goal``). Exact. While the graph is large, its finite values are halved at their median τ:
+    if a component of the nodes with values >= τ holds a seed and a goal, the answer is >= τ and lies
+    in those components (the rest is dropped); else it is < τ, a path's nodes >= τ do not limit it,
+    and each component of them becomes one node of value +inf. Then a maximum spanning tree of the
+    graph weighted by ``min(value)`` of each edge's ends, with a source joined to the seeds and a sink
+    joined to the goals, holds a widest path; its value is the least node value on the tree path."""
+    while len(a) > WIDEST_DIRECT:
+        fin = np.isfinite(value)
+        nf = int(fin.sum())
+        if nf < 2:
+            break
+        tau = np.partition(value[fin], nf // 2)[nf // 2]
+        up = value >= tau
+        e = up[a] & up[b]
+        k = len(value)
+        _, lab = connected_components(coo_matrix((np.ones(int(e.sum()), np.int32), (a[e], b[e])), shape=(k, k)).tocsr(),
+                                      directed=False)
+        lab = np.where(up, lab, -1)
+        seed_lab = lab[is_seed & up]
+        goal_lab = lab[is_goal & up]
+        joined = np.intersect1d(seed_lab, goal_lab)
+        if len(joined):                  # answer >= tau: keep the components joining a seed to a goal
+            node = np.isin(lab, joined)
+            if node.all():
+                break                    # nothing to drop: no progress
+            new = np.cumsum(node) - 1
+            e &= node[a] & node[b]
+            a, b = new[a[e]], new[b[e]]
+            value, is_seed, is_goal = value[node], is_seed[node], is_goal[node]
+        else:                            # answer < tau: each component of the nodes >= tau is one node
+            comp = np.unique(lab[up], return_inverse=True)[1]
+            c = int(comp.max()) + 1 if len(comp) else 0
+            down = np.flatnonzero(~up)
+            new = np.empty(k, np.int64)
+            new[up] = comp
+            new[down] = c + np.arange(len(down))
+            a, b = new[a], new[b]
+            keep = a != b
+            a, b = a[keep], b[keep]
+            value = np.concatenate([np.full(c, np.inf), value[down]])
+            s2 = np.zeros(c + len(down), bool)
+            g2 = np.zeros(c + len(down), bool)
+            s2[new[is_seed]] = True
+            g2[new[is_goal]] = True
+            is_seed, is_goal = s2, g2
+    m = len(value)
+    seeds, goals = np.flatnonzero(is_seed), np.flatnonzero(is_goal)
+    if not len(seeds) or not len(goals):
+        return -math.inf
+    # each edge once (contracted graphs repeat some): its weight follows from its ends' values
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    one = coo_matrix((np.ones(len(lo), np.int32), (lo, hi)), shape=(m, m)).tocsr()
+    one.sum_duplicates()
+    a = np.repeat(np.arange(m), np.diff(one.indptr))
+    b = one.indices.astype(np.int64)
+    fin = value[np.isfinite(value)]
+    top = float(fin.max()) + 1.0 if len(fin) else 1.0
+    v = np.minimum(value, top)
+    src_node, sink = m, m + 1
+    rows = np.concatenate([a, np.full(len(seeds), src_node), np.full(len(goals), sink)])
+    cols = np.concatenate([b, seeds, goals])
+    w = np.concatenate([np.minimum(v[a], v[b]), v[seeds], v[goals]])
+    cost = (top - w) + 1.0                  # > 0, decreasing in w: least cost = widest tree
+    tree = minimum_spanning_tree(coo_matrix((cost, (rows, cols)), shape=(m + 2, m + 2)).tocsr())
+    _, pred = breadth_first_order(tree, src_node, directed=False, return_predecessors=True)
+    if pred[sink] < 0:
+        return -math.inf
+    nodes = []
+    cur = int(pred[sink])
+    while cur != src_node:
+        nodes.append(cur)
+        cur = int(pred[cur])
+    return float(np.min(value[np.array(nodes)]))
+
+
 class _Graph:
     """The face-adjacency graph on the cells of a mask (local indices ``0 … m-1``, each edge once):
     connectivity, bottlenecks, hop distances and shortest paths, all through ``scipy.sparse.csgraph``."""
@@ -448,34 +529,19 @@ class _Graph:
 
     def bottleneck(self, mask, value, seeds, goals) -> float:
         """Max over paths inside ``mask`` from a seed to a goal of the least ``value`` on the path
-        (-inf if none). Exact, in one pass: such a widest path runs along a maximum spanning tree of
-        the graph weighted by ``min(value)`` of each edge's ends, with a source joined to the seeds
-        and a sink joined to the goals; its value is the least node value on the tree path."""
+        (-inf if none). Exact: :func:`_widest` on the cells of ``mask``."""
         mask = mask & ~np.isnan(value) & (value > -np.inf)
         seeds = seeds[mask[seeds]]
-        goals = np.flatnonzero(goals & mask)
-        if not len(seeds) or not len(goals):
+        goals = goals & mask
+        if not len(seeds) or not goals.any():
             return -math.inf
-        fin = value[mask & np.isfinite(value)]
-        top = float(fin.max()) + 1.0 if len(fin) else 1.0
-        v = np.minimum(value, top)
+        idx = np.flatnonzero(mask)
+        local = np.full(self.m, -1, np.int64)
+        local[idx] = np.arange(len(idx))
         keep = mask[self.a] & mask[self.b]
-        a, b = self.a[keep], self.b[keep]
-        src_node, sink = self.m, self.m + 1
-        rows = np.concatenate([a, np.full(len(seeds), src_node), np.full(len(goals), sink)])
-        cols = np.concatenate([b, seeds, goals])
-        w = np.concatenate([np.minimum(v[a], v[b]), v[seeds], v[goals]])
-        cost = (top - w) + 1.0                  # > 0, decreasing in w: least cost = widest tree
-        tree = minimum_spanning_tree(coo_matrix((cost, (rows, cols)), shape=(self.m + 2, self.m + 2)).tocsr())
-        _, pred = breadth_first_order(tree, src_node, directed=False, return_predecessors=True)
-        if pred[sink] < 0:
-            return -math.inf
-        nodes = []
-        cur = int(pred[sink])
-        while cur != src_node:
-            nodes.append(cur)
-            cur = int(pred[cur])
-        return float(np.min(value[np.array(nodes)]))
+        is_seed = np.zeros(len(idx), bool)
+        is_seed[local[seeds]] = True
+        return _widest(np.asarray(value, np.float64)[idx], local[self.a[keep]], local[self.b[keep]], is_seed, goals[idx])
 
     def hops(self, mask, seeds) -> np.ndarray:
         """Hop distance inside ``mask`` from the nearest seed (inf where not reached)."""
