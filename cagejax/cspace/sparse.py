@@ -1104,7 +1104,7 @@ def rasterize(tree: _Tree, shape: tuple[int, ...], level: int, masks: dict) -> t
         else:
             part_cells.append(cells.ravel())
             part_leaves.append(np.repeat(sel, cells.shape[1]))
-    fields = np.ascontiguousarray(np.concatenate([b, np.full((1, 6), np.nan, np.float32)])[owner].T)
+    fields = np.take(np.concatenate([b, np.full((1, 6), np.nan, np.float32)]).T.copy(), owner, axis=1)
     out = {k: np.r_[is_in[k], False][owner] for k in masks}
     if part_cells:                   # grid cells split among finer leaves: reduced over them
         cp, lp = np.concatenate(part_cells), np.concatenate(part_leaves)
