@@ -11,7 +11,9 @@ Pipeline of :func:`check_sparse` (one scene, hand frame, same certificate as the
    ``tolerance``.
 2. A lazy flood from the cells containing ``q_obj`` over ``K⁺`` (cells not certainly blocked by the
    rigid parts, ``upper >= 0``, count as passable): the leaves next to the flood that were never
-   evaluated are evaluated in one batch per round of the flood, then the flood goes on. *Distant*
+   evaluated are evaluated in one batch per round of the flood, then the flood goes on. The root
+   cells themselves (the target grid coarsened ``coarse_levels`` times: few) are evaluated in one
+   batch before the first flood, which otherwise reaches most of them one thin shell per round. *Distant*
    cells (their translation box farther than the object's circumradius ρ from the bounding box of
    every hand part) are certainly free and certainly outside the hand: they are not evaluated, and the
    flood stops there.
