@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import cagejax
-from cagejax.caging3d import PoseSpace3D, _overlapping
+from cagejax.caging3d import PoseSpace3D
 from cagejax.config import scene_from_dict
 from cagejax.cspace.sparse import _Tree
 from test_caging3d import _box, shell_config      # the tests folder is on sys.path
@@ -83,7 +83,8 @@ def test_adjacency_across_levels_is_exact(kind, flip):
 
 
 def test_descent_finds_what_the_tree_finds():
-    # the engine's overlap search against the tree's own, on a tree split along random axes
+    # the tree's overlap search (descending only into overlapping children) against brute force,
+    # on a tree split along random axes
     rng = np.random.default_rng(1)
     sp, t = _space("rotations", False, 2, 3, t_root=(2, 3, 2), t_levels=4)
     for _ in range(3):
@@ -99,8 +100,13 @@ def test_descent_finds_what_the_tree_finds():
     qlo = lo - rng.integers(0, 2, lo.shape)
     qlo = np.maximum(qlo, lo // np.array([16] * 3 + [8] * 3) * np.array([16] * 3 + [8] * 3))
     root = sp.roots(qlo)
-    a = set(zip(*[v.tolist() for v in _overlapping(t, qlo, hi, root)]))
     b = set(zip(*[v.tolist() for v in t.overlapping(qlo, hi, root)]))
+    # brute force: every (query, leaf) pair whose boxes overlap (each query lies within its root cell)
+    a = set()
+    for s in range(0, len(qlo), 256):
+        hit = np.all((lo[None] < hi[s:s + 256, None]) & (qlo[s:s + 256, None] < hi[None]), -1)
+        qi, li = np.nonzero(hit)
+        a |= set(zip((qi + s).tolist(), leaves[li].tolist()))
     assert a == b and len(a) > len(leaves)
 
 
