@@ -436,14 +436,15 @@ def _widest(value, a, b, is_seed, is_goal) -> float:
         up = value >= tau
         e = up[a] & up[b]
         k = len(value)
-        _, lab = connected_components(coo_matrix((np.ones(int(e.sum()), np.int32), (a[e], b[e])), shape=(k, k)).tocsr(),
-                                      directed=False)
-        lab = np.where(up, lab, -1)
-        seed_lab = lab[is_seed & up]
-        goal_lab = lab[is_goal & up]
-        joined = np.intersect1d(seed_lab, goal_lab)
-        if len(joined):                  # answer >= tau: keep the components joining a seed to a goal
-            node = np.isin(lab, joined)
+        ncomp, lab = connected_components(coo_matrix((np.ones(int(e.sum()), np.int32), (a[e], b[e])), shape=(k, k)).tocsr(),
+                                          directed=False)
+        has_seed = np.zeros(ncomp, bool)
+        has_seed[lab[is_seed & up]] = True
+        has_goal = np.zeros(ncomp, bool)
+        has_goal[lab[is_goal & up]] = True
+        joined = has_seed & has_goal
+        if joined.any():                 # answer >= tau: keep the components joining a seed to a goal
+            node = joined[lab] & up
             if node.all():
                 break                    # nothing to drop: no progress
             new = np.cumsum(node) - 1
@@ -451,11 +452,12 @@ def _widest(value, a, b, is_seed, is_goal) -> float:
             a, b = new[a[e]], new[b[e]]
             value, is_seed, is_goal = value[node], is_seed[node], is_goal[node]
         else:                            # answer < tau: each component of the nodes >= tau is one node
-            comp = np.unique(lab[up], return_inverse=True)[1]
-            c = int(comp.max()) + 1 if len(comp) else 0
+            present = np.zeros(ncomp, bool)
+            present[lab[up]] = True
+            c = int(present.sum())
             down = np.flatnonzero(~up)
             new = np.empty(k, np.int64)
-            new[up] = comp
+            new[up] = (np.cumsum(present) - 1)[lab[up]]
             new[down] = c + np.arange(len(down))
             a, b = new[a], new[b]
             keep = a != b
