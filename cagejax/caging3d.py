@@ -44,9 +44,10 @@ radius, ρ the circumradius) and the boundary-sample (or skeleton) covering erro
    has ``lower' > 0``.
 4. Otherwise the boundary cells of ``K⁺`` are refined along the term that dominates their
    uncertainty: the translation half-diagonal (split the widest translation axes), the rotation term
-   ``2ρ sin(α/2)`` (split the rotation cell into its 4 or 8 children) or the sample error (halve the
+   ``2 sin(α/2)·|s|`` per sample (split the rotation cell into its 4 or 8 children) or the sample error (halve the
    sample spacing), first those the likelier answer needs (the best candidate escape path, or the
-   leak paths of the over-approximation, then their neighbours and the cage: :func:`_focus`),
+   deep cells of the wall a cage needs on the leak paths and around the cage, then the paths, their
+   neighbours and the cage: :func:`_focus`; once caged, only the cells of ``K⁺`` with ``upper' >= 0``),
    ``burst`` times in a row; until each condition is certain, or its
    certified interval is narrower than ``tolerance``, or the finest levels / the caps are hit
    (``unknown`` naming the open condition and ``stats['stopped']``).
@@ -614,11 +615,13 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
     through the cells whose upper bound is at least the upper bottleneck (the best way out the
     over-approximation still has: cutting it lowers the certified upper bound of the escape
     clearance, which proves a cage once negative; up to ``LEAK_PATHS`` of them, each avoiding the
-    previous ones' cells, as a symmetric hand leaks in many equal places). The escape path comes first when the nominal
-    bottleneck is positive, the leak path otherwise; then both paths, then the paths with their
-    neighbours and the *near* cells (those of ``K⁺`` no farther from ``q_obj`` in hops than its
-    nearest distant cell). Bare paths first because in 6D a coarse cell can have thousands of finer
-    neighbours."""
+    previous ones' cells, as a symmetric hand leaks in many equal places). When the nominal
+    bottleneck is positive the escape path comes first; otherwise the *wall* (docs/engine3d.md): the
+    cells with a negative nominal clearance on the leak paths and among the *near* cells (those of
+    ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell), the deep ones (nominal
+    below −1/8 of the cell's interval width, and those on the leak paths) first: a closed wall of blocked cells can run where the
+    penetration is deepest, and a cell whose centre is free is never blocked. Then both paths, then
+    the paths with their neighbours and the near cells."""
     def along(value, paths=1):
         tau = g.bottleneck(kov, value, seeds, far)
         mask = np.zeros(g.m, bool)
@@ -633,13 +636,22 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
 
     tau, escape = along(b[:, NOMINAL_R])
     _, leak = along(b[:, UPPER_R], LEAK_PATHS)
+    leak &= b[:, NOMINAL_R] < 0               # cells whose centre is free are never cut: refine the others
     both = escape | leak
     tube = both.copy()
     tube[g.b[both[g.a]]] = True
     tube[g.a[both[g.b]]] = True
     hops = g.hops(kov, seeds)
     near = hops <= np.min(hops[far & kov], initial=np.inf)
-    return [escape if tau > 0 else leak, both, tube, tube | near]
+    if tau > 0:
+        return [escape, both, tube, tube | near]
+    # the nominal field says caged: the whole wall around the cage is needed, not a few paths through it
+    nominal = b[:, NOMINAL_R]
+    wall = (leak | near) & (nominal < 0)
+    with np.errstate(invalid="ignore"):      # distant cells: infinite widths (never in the wall)
+        depth = nominal / np.maximum(b[:, UPPER_R] - b[:, LOWER_R], 1e-12)     # < 0 in the wall: deeper if lower
+    deep = wall & ((depth < -1 / 8) | leak)
+    return [deep, wall, both, tube, tube | near]
 
 
 def check3d(scene: Scene3D) -> CageResult3D:
@@ -755,6 +767,8 @@ def check3d(scene: Scene3D) -> CageResult3D:
         rigid_boundary = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
         soft_boundary = (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
         cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
+        if caged is True:                    # only the soft condition is open: every cell of K⁺ needs upper' < 0
+            cand = inner & (b[:, UPPER_S] >= 0)
         if reach_over and complete:
             if sp.k:
                 choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far)] + [g.ids[cand]]
