@@ -10,6 +10,7 @@ soft proves it inside some part, and with the rigid parts clear that part is sof
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import os
 
@@ -43,10 +44,12 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
             "fig15_cuboid_u_gripper", "fig15_bulb_u_gripper"]
 
 # Configs whose full certified check is run here: those measured (bench/check3d.py, bench/README.md) to
-# give a certain verdict within a few seconds at the config's own resolution. The others (the shapes
-# whose rotations matter) were still `unknown` at the check's 60 s cap on the development machine: the
-# benchmark runs them, the suite does not.
-FAST_CHECK = {"fig15_sphere_u_gripper"}
+# give a certain verdict within the check's 60 s cap at the config's own resolution (the sphere in a
+# fraction of a second, the dumbbell in the U gripper in about 20 s warm). The others were still
+# `unknown` at the cap on the development machine: the benchmark runs them, the suite does not. The cap is
+# raised here so that a slow or cold machine (compilation counts against it) still reaches the verdict.
+FAST_CHECK = {"fig15_sphere_u_gripper", "fig13_dumbbell_u_gripper"}
+TEST_CAP_S = 300.0
 
 POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): covering error 0.75 mm
 
@@ -96,8 +99,9 @@ def test_certified_check_gives_the_documented_verdict(path):
         pytest.skip("its certified check was still unknown at the 60 s cap (bench/README.md, check3d.py); "
                     "bench/check3d.py runs it")
     scene = load_scene(path)
+    scene = scene.replace(grid=dataclasses.replace(scene.grid, max_seconds=TEST_CAP_S))
     res = cagejax.check(scene)
-    assert res.verdict == scene.expect
+    assert res.verdict == scene.expect, (res.verdict, res.undecided, res.stats.get("stopped"))
     assert res.grasp is True and res.caged is True and res.soft_deformation is True
     assert res.interference is False
     assert res.escape_clearance < 0 and res.deformation_depth > 0
