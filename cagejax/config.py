@@ -331,7 +331,8 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
 
 
 _TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "candidates"}
-_GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds"}
+_GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds",
+            "rotation_base", "rotation_levels", "sample_spacing"}
 QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
 
 
@@ -376,6 +377,20 @@ def _grid_3d(source, g: dict):
         raise ConfigError(source, "grid.resolution", res,
                           f"must be [nx, ny, nz]: multiples of 2^coarse_levels = {f} and >= {4 * f}")
     out = _caps(source, g, d)
+    for k, least in (("rotation_base", 1), ("rotation_levels", 0)):
+        if g.get(k) is not None:
+            out[k] = _int(source, f"grid.{k}", g[k], least)
+    h = g.get("sample_spacing")
+    if h is not None:
+        if isinstance(h, str):           # YAML 1.1 reads 1e-3 (no dot) as a string
+            try:
+                h = float(h)
+            except ValueError:
+                pass
+        if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or not h > 0:
+            raise ConfigError(source, "grid.sample_spacing", h, "must be null (the mean root cell width) or a "
+                              "positive, finite length (m)")
+        out["sample_spacing"] = float(h)
     return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
                       max_refinements=_int(source, "grid.max_refinements",
                                            g.get("max_refinements", d.max_refinements), 0),

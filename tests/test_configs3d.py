@@ -105,3 +105,16 @@ def test_certified_check_gives_the_documented_verdict(path):
     assert res.grasp is True and res.caged is True and res.soft_deformation is True
     assert res.interference is False
     assert res.escape_clearance < 0 and res.deformation_depth > 0
+
+
+def test_3d_grid_keys_reach_the_engine_and_bad_values_are_refused():
+    from cagejax.config import ConfigError, apply_overrides, scene_from_dict
+    path = os.path.join(ROOT, "configs", "fig13_dumbbell_u_gripper.yaml")
+    data = apply_overrides(_raw(path), ["grid.rotation_base=3", "grid.rotation_levels=2", "grid.sample_spacing=4e-3"],
+                           path)
+    grid = scene_from_dict(data, path).grid
+    assert (grid.rotation_base, grid.rotation_levels, grid.sample_spacing) == (3, 2, 0.004)
+    for key, bad in (("rotation_base", 0), ("rotation_levels", -1), ("rotation_levels", 1.5),
+                     ("sample_spacing", 0), ("sample_spacing", "wide")):
+        with pytest.raises(ConfigError, match=f"grid.{key}"):
+            scene_from_dict(apply_overrides(_raw(path), [f"grid.{key}={bad}"], path), path)
