@@ -336,7 +336,7 @@ def sparse_measurements(scene, repeats: int) -> dict:
     finest = [r * 2 ** l for r, l in zip(st["root_shape"], st["max_level"])]
     dense_cells = st["dense_cells"]                # the uniform grid of those finest cells
     per_config = cl.sdf_evaluations_per_config(prepare(scene).geom)
-    return {"verdict": last.verdict, "first_s": first_s, "warm_median_s": statistics.median(warm),
+    return {"verdict": last.verdict, "first_s": first_s, "warm_s": warm, "warm_median_s": statistics.median(warm),
             "cells_evaluated": st["cells_evaluated"], "sdf_evaluations": st["sdf_evaluations"],
             "finest_grid": finest, "dense_cells_same_finest": dense_cells,
             "dense_sdf_evaluations_same_finest": dense_cells * per_config,
