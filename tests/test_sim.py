@@ -1,7 +1,11 @@
 """Physics verification (docs/physics.md): model building, protocol outcomes, MJX vs classic MuJoCo.
 
-MJX compiles slowly on CPU, so only one test runs MJX (on one small scene, short tests); the others use
-the classic backend, which runs the same MJCF and protocol."""
+MJX compiles slowly on CPU (a minute or more per program on a 2-core machine), so few tests run MJX
+and those that do build one program: fig4 candidates of different widths (the same model fields vary)
+in chunks of 8 environments (``MJX_CHUNK``). Loads, directions and durations are per-environment
+arrays, not part of the program, so after the first test it comes from JAX's persistent cache. The
+two-device child of the sharding test starts with the module (:func:`shard_child`). The others use the
+classic backend, which runs the same MJCF and protocol."""
 
 import math
 
@@ -14,6 +18,7 @@ from cagejax.sim import protocol
 from cagejax.spec import ParamError
 
 FIG4 = "configs/fig4_cross_parallel_gripper.yaml"
+MJX_CHUNK = 8       # every MJX run here: chunks of 8 environments, one compiled program (see above)
 
 
 def fig4(**params):
@@ -93,7 +98,7 @@ def test_mjx_and_classic_agree():
     scenes = [fig4(width=round(float(w), 4)) for w in widths]
     spec = VerifySpec(tests=("push",), directions=4, push_time=0.3)
     rows_c = verify(scenes, spec.replace(backend="mujoco"))
-    rows_j = verify(scenes, spec.replace(backend="mjx"))
+    rows_j = verify(scenes, spec.replace(backend="mjx", chunk_size=MJX_CHUNK))
     a = agreement(rows_c, rows_j)
     assert a["environments"] >= 0.95 and a["candidates"] >= 0.95, a
     held = [r["passed"] for r in rows_c]
@@ -212,8 +217,9 @@ def test_classic_reset_after_a_blow_up_is_unstable_on_both_backends():
     assert [r["status"] for r in classic] == ["unstable", "unstable"], classic
     assert not any(r["passed"] for r in classic)
     assert [r["status"] for r in verify([fig4()], spec.replace(backend="mujoco"))] == ["held", "held"]
-    mjx = verify([fig4()], kick.replace(backend="mjx"))
-    assert [r["status"] for r in mjx] == ["unstable", "unstable"], mjx
+    # a second width: candidates that differ in the fields the other MJX tests vary (the same program)
+    mjx = verify([fig4(), fig4(width=0.046)], kick.replace(backend="mjx"))
+    assert [r["status"] for r in mjx] == ["unstable"] * 4, mjx
 
 
 def test_time_going_back_is_unstable():
@@ -340,16 +346,38 @@ print(json.dumps([[r["passed"], r["max_displacement"]] for r in two]))
 """
 
 
-def test_mjx_sharded_over_two_host_devices_gives_the_same_outcomes(tmp_path):
-    import json
+SHARD_TEST = "test_mjx_sharded_over_two_host_devices_gives_the_same_outcomes"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shard_child(request, tmp_path_factory):
+    """The two-device child process of the sharding test, started with this module's first test: its
+    cold MJX compile (minutes on CPU, on one core) runs beside this process's own tests instead of
+    after them. Yields the process and its stdout / stderr paths (None when that test is not run)."""
     import os
     import subprocess
     import sys
+    if not any(item.name == SHARD_TEST for item in request.session.items):
+        yield None
+        return
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
-    out = subprocess.run([sys.executable, "-c", SHARD_CHILD, os.path.abspath(FIG4)], env=env, cwd=tmp_path,
-                         capture_output=True, text=True, timeout=900)   # a cold compile on a loaded 2-core machine took 8 min
-    assert out.returncode == 0, out.stderr[-3000:]
-    two = json.loads(out.stdout.strip().splitlines()[-1])
+    work = tmp_path_factory.mktemp("shard_child")
+    stdout, stderr = work / "stdout.txt", work / "stderr.txt"
+    with open(stdout, "w") as out, open(stderr, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-c", SHARD_CHILD, os.path.abspath(FIG4)], env=env, cwd=work,
+                                stdout=out, stderr=err, text=True)
+    yield proc, stdout, stderr
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+
+
+def test_mjx_sharded_over_two_host_devices_gives_the_same_outcomes(shard_child):
+    import json
+    proc, stdout, stderr = shard_child
+    proc.wait(timeout=900)          # a cold compile on a loaded 2-core machine took 8 min
+    assert proc.returncode == 0, stderr.read_text()[-3000:]
+    two = json.loads(stdout.read_text().strip().splitlines()[-1])
     scenes = [fig4(width=w) for w in (0.044, 0.056)]        # the same on this process's one device
     rows = verify(scenes, VerifySpec(tests=("push",), directions=4, push_time=0.1, backend="mjx"))
     one = [[r["passed"], r["max_displacement"]] for r in rows]
