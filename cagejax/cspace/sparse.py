@@ -287,7 +287,7 @@ class _Tree:
         return np.concatenate(found_q), np.concatenate(found_c)
 
     def _key_layout(self):
-        """Bit layout of the integer key of a cell ``(level, index)`` (:meth:`find`): per axis a shift
+        """Bit layout of the integer key of a cell ``(level, index)`` (:meth:`find_keys`): per axis a shift
         for its level and one for its index; None when the keys would not fit in 63 bits."""
         if not hasattr(self, "_layout"):
             sp = self.space
@@ -782,8 +782,8 @@ class _Engine:
         nothing — then ``v`` is the widest path over all the leaves — for at most
         ``PENETRATION_PASSES`` passes (the graph of every evaluated cell is rebuilt after a pass that
         added something; the last ``v`` is then a lower estimate, the reported value stays within its
-        certified interval) or until a cap stops it. A first pass that evaluated no new cell ends the
-        search: every later region would be part of cells already listed. Returns
+        certified interval) or until a cap stops it. A pass that listed every evaluated cell and found
+        no new one ends the search: every later region would be part of cells already listed. Returns
         ``(v, lower)``: ``lower`` = the same bottleneck of the lower bounds, a certified lower bound
         of the escape clearance (every chain of face-adjacent cells holds a continuous path)."""
         t = self.tree
