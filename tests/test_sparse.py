@@ -6,7 +6,9 @@ closed-form oracles.
 Properties checked on every scene: a certain sparse verdict never contradicts a certain dense one;
 where the dense engine is certain the sparse one is too (both allowed the same finest level); a
 certain verdict never contradicts a closed form; the certified intervals contain the closed-form
-values. ``CAGEJAX_SPARSE_SCENES`` sets how many randomised scenes run (default 40).
+values. ``CAGEJAX_SPARSE_SCENES`` sets how many randomised scenes run (default 32: each of the 8 shape
+kinds in the gripper twice and among 3 and among 4 robots once; more scenes repeat these with other
+random sizes and poses).
 """
 
 from __future__ import annotations
@@ -335,7 +337,7 @@ def random_scene(k: int):
     return scene_from_dict(data, source=f"<random scene {k}>")
 
 
-N_RANDOM = int(os.environ.get("CAGEJAX_SPARSE_SCENES", "40"))
+N_RANDOM = int(os.environ.get("CAGEJAX_SPARSE_SCENES", "32"))
 
 
 @pytest.mark.parametrize("k", range(N_RANDOM))
