@@ -19,7 +19,9 @@ from cagejax.caging3d import check3d
 from cagejax.config import load_sweep
 from cagejax.sweeps import BOUND_FIELDS, FIELDS, NOT_COMPUTED, encode, point_scene
 
-GRID = {"resolution": [32, 32, 32]}
+# a generous time cap: the stored points are compared with checks of the same points run apart, and a
+# loaded machine (the 60 s default hit in a sweep's concurrent points) would make one of them `unknown`
+GRID = {"resolution": [32, 32, 32], "max_seconds": 600}
 U_HAND = {"type": "u_gripper", "params": {"fingers": 4, "width": 0.061, "finger_length": 0.06, "u_span": 0.04,
                                           "prong_length": 0.025, "link_radius": 0.004, "soft_radius": 0.007,
                                           "side_offset": 0.0305}}
@@ -113,6 +115,10 @@ def test_run_on_a_finger_hand_theta_sweep_writes_store_map_report(tmp_path, monk
     from cagejax.plot import sweep_map
     monkeypatch.setenv("CAGEJAX_CACHE_DIR", str(tmp_path / "cache"))
     path = finger_config(tmp_path)
+    data = yaml.safe_load(open(path))      # short simulations: this checks the files and tables, not outcomes
+    data["verify"] = {"drop_time": 0.2, "push_time": 0.2, "shake_time": 0.4, "recovery_time": 0.1}
+    with open(path, "w") as f:
+        yaml.safe_dump(data, f, sort_keys=False)
     out = tmp_path / "run"
     assert cli.main(["run", path, "--out", str(out), "--quiet", "--backend", "mujoco"]) == 0
     printed = capsys.readouterr().out
