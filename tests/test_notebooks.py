@@ -55,10 +55,19 @@ def test_a_stale_notebook_is_detected():
     assert execute_script.source_hash(nb) != before
 
 
+def _share_compilation_cache(monkeypatch, path):
+    """The kernel uses the compilation cache ``path`` through JAX's own environment variables (the
+    notebooks do not open one themselves): it loads the kernels the other notebooks and tests compiled."""
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", path)
+    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=os.path.basename)
-def test_notebook_executes(path, monkeypatch):
+def test_notebook_executes(path, monkeypatch, session_cache_dir):
     monkeypatch.setenv("CAGEJAX_QUICK", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    _share_compilation_cache(monkeypatch, session_cache_dir)
     nb = nbformat.read(path, as_version=4)
     NotebookClient(nb, timeout=600, kernel_name="python3",
                    resources={"metadata": {"path": os.path.dirname(path)}}).execute()
