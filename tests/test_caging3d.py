@@ -192,8 +192,10 @@ def test_pose_outside_the_box_and_bad_grid():
     assert _error(cfg).key == "grid.resolution"
     cfg["grid"] = {"tolerance": 0}
     assert _error(cfg).key == "grid.tolerance"
-    cfg["grid"] = {"sample_spacing": 0.001}
+    cfg["grid"] = {"sample_spacing": -0.001}
     assert _error(cfg).key == "grid.sample_spacing"
+    cfg["grid"] = {"extra_levels": 2}        # not a config key
+    assert _error(cfg).key == "grid.extra_levels"
 
 
 def test_api_refuses_a_shape_of_unknown_symmetry():
