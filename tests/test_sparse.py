@@ -242,7 +242,18 @@ def test_flood_matches_ndimage_label(seed, monkeypatch):
 
 # --- against the dense engine and the closed forms ---------------------------------------------
 
-GRID_SMALL = {"resolution": [32, 32, 16], "coarse_levels": 1, "max_refinements": 1}
+# a time cap no run reaches: "dense certain -> sparse certain" must not depend on the machine's load
+GRID_SMALL = {"resolution": [32, 32, 16], "coarse_levels": 1, "max_refinements": 1, "max_seconds": 600}
+
+
+def _dense_and_sparse(scene):
+    """``(check_dense(scene), check(scene))``, the dense reference on a second thread: each compiles
+    its own kernels (mostly on one core), so the two overlap on a 2-core machine."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(1) as pool:
+        dense = pool.submit(check_dense, scene, keep_fields=False)
+        res = check(scene, keep_fields=False)
+        return dense.result(), res
 
 
 def _agree(dense, sparse, where):
@@ -283,10 +294,10 @@ CONFIG_FILES = sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml")
 def test_paper_configs_agree_with_dense(name):
     overrides = [f"grid.resolution=[{','.join(map(str, GRID_SMALL['resolution']))}]",
                  f"grid.coarse_levels={GRID_SMALL['coarse_levels']}",
-                 f"grid.max_refinements={GRID_SMALL['max_refinements']}"]
+                 f"grid.max_refinements={GRID_SMALL['max_refinements']}",
+                 f"grid.max_seconds={GRID_SMALL['max_seconds']}"]
     scene = load_scene(os.path.join(CONFIGS, name), overrides)
-    dense = check_dense(scene, keep_fields=False)
-    res = check(scene, keep_fields=False)
+    dense, res = _dense_and_sparse(scene)
     _agree(dense, res, name)
     _bounds_consistent(res)
 
@@ -343,8 +354,7 @@ N_RANDOM = int(os.environ.get("CAGEJAX_SPARSE_SCENES", "32"))
 @pytest.mark.parametrize("k", range(N_RANDOM))
 def test_random_scenes_agree_with_dense(k):
     scene = random_scene(k)
-    dense = check_dense(scene, keep_fields=False)
-    res = check(scene, keep_fields=False)        # the same finest level as the dense engine
+    dense, res = _dense_and_sparse(scene)        # the same finest level in both engines
     _agree(dense, res, k)
     _bounds_consistent(res)
 
