@@ -228,11 +228,11 @@ def test_bad_sweep_specs_name_the_key(tmp_path, spec, key):
     assert key in str(info.value) and "sw.yaml" in str(info.value)
 
 
-def test_killed_sweep_resumes_to_the_same_results(tmp_path):
+def test_killed_sweep_resumes_to_the_same_results(tmp_path, session_cache_dir):
     """A real `cagejax sweep` process is killed (SIGKILL) mid-run; the same command resumes it and
     ends with the arrays of an uninterrupted run."""
     path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.06, "num": 12}})
-    env = dict(os.environ, CAGEJAX_CACHE_DIR=str(tmp_path / "cache"))
+    env = dict(os.environ, CAGEJAX_CACHE_DIR=session_cache_dir)
     cmd = [sys.executable, "-m", "cagejax.cli", "sweep", path, "--chunk", "2", "--quiet"]
     killed, full = tmp_path / "killed", tmp_path / "full"
     proc = subprocess.Popen(cmd + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL,
@@ -257,12 +257,12 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
         assert np.array_equal(a[f], b[f], equal_nan=True), f
 
 
-def test_sharded_sweep_gives_the_arrays_of_one_device(tmp_path):
+def test_sharded_sweep_gives_the_arrays_of_one_device(tmp_path, session_cache_dir):
     """The same `cagejax sweep` on one CPU device and on two (XLA host devices): the kernel's
     configuration axis is sharded over both, and every stored array is identical."""
     path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 7}}, grid=(32, 32, 16))
     base = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    base["CAGEJAX_CACHE_DIR"] = str(tmp_path / "cache")
+    base["CAGEJAX_CACHE_DIR"] = session_cache_dir
     arrays = {}
     for n in (1, 2):
         env = dict(base, XLA_FLAGS=f"--xla_force_host_platform_device_count={n}")
@@ -293,13 +293,13 @@ def test_concurrent_sweep_gives_the_arrays_of_a_serial_loop(tmp_path, monkeypatc
     assert len(set(concurrent["verdict"].tolist())) >= 3
 
 
-def test_two_processes_share_a_sweep(tmp_path):
+def test_two_processes_share_a_sweep(tmp_path, session_cache_dir):
     """`cagejax sweep --distributed` in two processes (jax.distributed on this machine) fills one
     results directory, each computing every other chunk; the arrays equal a one-process run."""
     import socket
     path = config(tmp_path, {"width": {"start": 0.038, "stop": 0.056, "num": 7}}, grid=(32, 32, 16))
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["CAGEJAX_CACHE_DIR"] = str(tmp_path / "cache")
+    env["CAGEJAX_CACHE_DIR"] = session_cache_dir
     cmd = [sys.executable, "-m", "cagejax.cli", "sweep", path, "--quiet", "--chunk", "2"]
     subprocess.run(cmd + ["--out", str(tmp_path / "one")], env=env, check=True, capture_output=True)
     with socket.socket() as s:
