@@ -45,10 +45,11 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
 
 # Configs whose full certified check is run here: those measured (bench/check3d.py, bench/README.md) to
 # give a certain verdict within the check's 60 s cap at the config's own resolution (the sphere in a
-# fraction of a second, the dumbbells in the U gripper and the finger hand in 16 s and 26 s warm). The others were still
+# fraction of a second, the dumbbell in the U gripper in 16 s warm; the dumbbell in the finger hand, 26 s
+# warm, is left to the benchmark to keep the suite's time). The others were still
 # `unknown` at the cap on the development machine: the benchmark runs them, the suite does not. The cap is
 # raised here so that a slow or cold machine (compilation counts against it) still reaches the verdict.
-FAST_CHECK = {"fig15_sphere_u_gripper", "fig13_dumbbell_u_gripper", "fig11_dumbbell_finger_hand"}
+FAST_CHECK = {"fig15_sphere_u_gripper", "fig13_dumbbell_u_gripper"}
 TEST_CAP_S = 300.0
 
 POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): covering error 0.75 mm
