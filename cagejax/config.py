@@ -160,22 +160,25 @@ def _mapping(source, key, value, allowed_keys):
     return value
 
 
+def _positive(source: str, key: str, v, allowed: str) -> float:
+    """``v`` as a positive, finite float (a YAML 1.1 string such as ``1e-4``, no dot, accepted), else a
+    :class:`ConfigError` naming ``key`` and saying ``allowed``."""
+    if isinstance(v, str):
+        try:
+            v = float(v)
+        except ValueError:
+            pass
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
+        raise ConfigError(source, key, v, allowed)
+    return float(v)
+
+
 def _caps(source: str, g: dict, d) -> dict:
     """``grid.tolerance`` (m) and ``grid.max_seconds`` (s) of a grid mapping ``g`` (defaults from the
     spec ``d``): positive, finite numbers."""
-    out = {}
-    for k in ("tolerance", "max_seconds"):
-        v = g.get(k, getattr(d, k))
-        if isinstance(v, str):           # YAML 1.1 reads 1e-4 (no dot) as a string
-            try:
-                v = float(v)
-            except ValueError:
-                pass
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
-            raise ConfigError(source, f"grid.{k}", v, "must be a positive, finite number"
-                              + (" (m)" if k == "tolerance" else " (s)"))
-        out[k] = float(v)
-    return out
+    return {k: _positive(source, f"grid.{k}", g.get(k, getattr(d, k)),
+                         "must be a positive, finite number" + (" (m)" if k == "tolerance" else " (s)"))
+            for k in ("tolerance", "max_seconds")}
 
 
 def _int(source, key, value, minimum):
@@ -380,17 +383,9 @@ def _grid_3d(source, g: dict):
     for k, least in (("rotation_base", 1), ("rotation_levels", 0)):
         if g.get(k) is not None:
             out[k] = _int(source, f"grid.{k}", g[k], least)
-    h = g.get("sample_spacing")
-    if h is not None:
-        if isinstance(h, str):           # YAML 1.1 reads 1e-3 (no dot) as a string
-            try:
-                h = float(h)
-            except ValueError:
-                pass
-        if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or not h > 0:
-            raise ConfigError(source, "grid.sample_spacing", h, "must be null (the mean root cell width) or a "
-                              "positive, finite length (m)")
-        out["sample_spacing"] = float(h)
+    if g.get("sample_spacing") is not None:
+        out["sample_spacing"] = _positive(source, "grid.sample_spacing", g["sample_spacing"],
+                                          "must be null (the mean root cell width) or a positive, finite length (m)")
     return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
                       max_refinements=_int(source, "grid.max_refinements",
                                            g.get("max_refinements", d.max_refinements), 0),
