@@ -119,3 +119,16 @@ def test_3d_grid_keys_reach_the_engine_and_bad_values_are_refused():
                      ("sample_spacing", 0), ("sample_spacing", "wide")):
         with pytest.raises(ConfigError, match=f"grid.{key}"):
             scene_from_dict(apply_overrides(_raw(path), [f"grid.{key}={bad}"], path), path)
+
+
+def test_yaml_exponent_strings_are_numbers():
+    """YAML 1.1 reads ``1e-4`` (no dot) as a string: grid lengths and times accept it, in 2D and 3D."""
+    from cagejax.config import apply_overrides, scene_from_dict
+    for name, extra in (("fig4_cross_parallel_gripper", []), ("fig13_dumbbell_u_gripper", ["grid.sample_spacing=4e-3"])):
+        path = os.path.join(ROOT, "configs", name + ".yaml")
+        data = apply_overrides(_raw(path), ["grid.tolerance=2e-4", "grid.max_seconds=3e1"] + extra, path)
+        assert isinstance(data["grid"]["tolerance"], str)
+        grid = scene_from_dict(data, path).grid
+        assert (grid.tolerance, grid.max_seconds) == (2e-4, 30.0)
+        if extra:
+            assert grid.sample_spacing == 4e-3
