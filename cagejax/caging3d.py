@@ -44,7 +44,7 @@ radius, ρ the circumradius) and the boundary-sample (or skeleton) covering erro
    has ``lower' > 0``.
 4. Otherwise the boundary cells of ``K⁺`` are refined along the term that dominates their
    uncertainty: the translation half-diagonal (split the widest translation axes), the rotation term
-   ``2 sin(α/2)·|s|`` per sample (split the rotation cell into its 4 or 8 children) or the sample error (halve the
+   ``2ρ sin(α/2)`` (split the rotation cell into its 4 or 8 children) or the sample error (halve the
    sample spacing), first those the likelier answer needs (the best candidate escape path, or the
    deep cells of the wall a cage needs on the leak paths and around the cage, then the paths, their
    neighbours and the cage: :func:`_focus`; once caged, only the cells of ``K⁺`` with ``upper' >= 0``),
@@ -79,6 +79,7 @@ import numpy as np
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
     _Graph, _Tree, _local_focus, flood_from
+from .poses import rotation_factor
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
 from .shapes3d.base import Shape3D
@@ -529,7 +530,7 @@ class _Engine:
         hw_eff = np.where(below, hw, 0.0)
         trans = np.sqrt(np.sum(hw ** 2, 1))
         _, alpha = sp.rotation(lv, t.index[ids])
-        rot = 2 * sp.radius * np.sin(0.5 * np.minimum(alpha, math.pi))
+        rot = sp.radius * rotation_factor(alpha)
         err = self.sample_error(t.step[ids])
         capped = (t.step[ids] >= self.step_cap) | (err <= 0)
         can_r = (lv[:, 3] < sp.r_max) if sp.k else np.zeros(len(ids), bool)
@@ -618,10 +619,10 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
     previous ones' cells, as a symmetric hand leaks in many equal places). When the nominal
     bottleneck is positive the escape path comes first; otherwise the *wall* (docs/engine3d.md): the
     cells with a negative nominal clearance on the leak paths and among the *near* cells (those of
-    ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell), the deep ones (nominal
-    below −1/8 of the cell's interval width, and those on the leak paths) first: a closed wall of blocked cells can run where the
-    penetration is deepest, and a cell whose centre is free is never blocked. Then both paths, then
-    the paths with their neighbours and the near cells."""
+    ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell), those on the leak paths
+    and the deep ones (nominal below −1/8 of the cell's interval width) first: a closed wall of
+    blocked cells can run where the penetration is deepest, and a cell whose centre is free is never
+    blocked. Then both paths, then the paths with their neighbours and the near cells."""
     def along(value, paths=1):
         tau = g.bottleneck(kov, value, seeds, far)
         mask = np.zeros(g.m, bool)
@@ -634,9 +635,10 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
             room[path[1:-1]] = False          # the next path avoids this one's inner cells
         return tau, mask
 
-    tau, escape = along(b[:, NOMINAL_R])
+    nominal = b[:, NOMINAL_R]
+    tau, escape = along(nominal)
     _, leak = along(b[:, UPPER_R], LEAK_PATHS)
-    leak &= b[:, NOMINAL_R] < 0               # cells whose centre is free are never cut: refine the others
+    leak &= nominal < 0                       # a cell whose centre is free is never cut: refine the others
     both = escape | leak
     tube = both.copy()
     tube[g.b[both[g.a]]] = True
@@ -646,7 +648,6 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
     if tau > 0:
         return [escape, both, tube, tube | near]
     # the nominal field says caged: the whole wall around the cage is needed, not a few paths through it
-    nominal = b[:, NOMINAL_R]
     wall = (leak | near) & (nominal < 0)
     with np.errstate(invalid="ignore"):      # distant cells: infinite widths (never in the wall)
         depth = nominal / np.maximum(b[:, UPPER_R] - b[:, LOWER_R], 1e-12)     # < 0 in the wall: deeper if lower
@@ -766,9 +767,10 @@ def check3d(scene: Scene3D) -> CageResult3D:
             break
         rigid_boundary = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
         soft_boundary = (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
-        cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
         if caged is True:                    # only the soft condition is open: every cell of K⁺ needs upper' < 0
             cand = inner & (b[:, UPPER_S] >= 0)
+        else:
+            cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
         if reach_over and complete:
             if sp.k:
                 choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far)] + [g.ids[cand]]

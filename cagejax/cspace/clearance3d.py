@@ -102,7 +102,7 @@ import numpy as np
 from jax import lax
 
 from ..geometry.parts3d import REFERENCE_POINTS, Parts3D
-from ..poses import quat_normalize, quat_to_matrix
+from ..poses import quat_normalize, quat_to_matrix, rotation_factor
 from .clearance import ROUNDING_OPS, rounding_allowance
 
 CHUNKS = (16, 256, 2048)  # configurations per jitted evaluation: few compiled shapes per scene structure
@@ -193,8 +193,9 @@ def _hand_min_over_samples(rigid: Parts3D, soft: Parts3D, samples, rot, pos, kap
     """Per part set ``P`` (rigid, then soft) the three minima over the samples ``(s_i, r_i)`` of
     ``v_i = sdf_P(T_q s_i) − r_i`` (``[C]`` each): ``min v_i``, ``min v_i − κ·min(|s_i| + e, ρ)`` and
     ``min v_i + κ|s_i|``, ``κ[C]`` the rotation factor ``2 sin(α/2)`` of each cell (0 for a single
-    pose: the three agree), ``e`` the covering error, ``ρ`` the circumradius. One ``lax.scan`` over blocks of ``_BLOCK`` samples carrying elementwise minima over the
-    configurations (memory ``_BLOCK × C × primitives``)."""
+    pose: the three agree), ``e`` the covering error, ``ρ`` the circumradius. One ``lax.scan`` over
+    blocks of ``_BLOCK`` samples carrying elementwise minima over the configurations (memory
+    ``_BLOCK × C × primitives``)."""
     def body(carry, blk):                                            # blk: [K, 4]
         w = jnp.einsum("cij,kj->kci", rot, blk[:, :3]) + pos[None]     # [K, C, 3], hand frame
         r = blk[:, 3:4]
@@ -344,7 +345,7 @@ def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
     and rotation radii ``alpha`` (rad; a scalar or ``[n]``), and the scalars of :func:`_bounds`."""
     f32 = np.float32
     hw = np.broadcast_to(np.asarray(half_widths, np.float64), (n, 3))
-    kappa = 2.0 * np.sin(0.5 * np.minimum(np.broadcast_to(np.asarray(alpha, np.float64), (n,)), math.pi))
+    kappa = rotation_factor(np.broadcast_to(np.asarray(alpha, np.float64), (n,)))
     # float32 rounding of κ, e and ρ is covered by the allowance's final subtractions
     scalars = dict(e=f32(geom.sample_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
                    radius=f32(geom.radius), in_cap=f32(geom.in_cap), eps=f32(geom.rounding))

@@ -55,6 +55,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, dijkstra, minimum_spanning_tree
 
+from ..poses import rotation_factor
 from . import clearance as _cl
 
 LOWER_R, NOMINAL_R, UPPER_R, LOWER_S, NOMINAL_S, UPPER_S = range(6)   # rows of the bounds
@@ -128,8 +129,7 @@ class PlanarCells:
         trans = np.sqrt(np.sum(hw[..., :t] ** 2, -1))
         if self.ndim == t:
             return trans, np.zeros_like(trans)
-        alpha = np.minimum(np.sum(hw[..., t:], -1), math.pi)
-        return trans, 2.0 * self.radius * np.sin(0.5 * alpha)
+        return trans, self.radius * rotation_factor(np.sum(hw[..., t:], -1))
 
     def volume(self, level: np.ndarray) -> np.ndarray:
         """Cell volumes (m² or m²·rad)."""
@@ -197,6 +197,14 @@ class _Tree:
         self.evaluated = np.zeros(cap, bool)
         self.distant = np.zeros(cap, bool)
         self.queried = np.zeros(cap, bool)           # face neighbours listed in the edge set
+        # the integer key of a cell (level, index) (find_keys): per axis a bit shift for its level and one
+        # for its index; None when the keys would not fit in 63 bits
+        widths = []
+        for a in range(d):
+            widths += [int(space.max_level[a]).bit_length(), int(space.total_units()[a] - 1).bit_length()]
+        shifts = np.cumsum([0] + widths[:-1]).astype(np.int64)
+        self._layout = (shifts[0::2], shifts[1::2]) if sum(widths) <= 63 else None
+        self._keys_n, self._keys, self._key_ids = 0, np.zeros(0, np.int64), np.zeros(0, np.int64)
 
     def _grow(self, need: int) -> None:
         cap = len(self.child)
@@ -286,18 +294,6 @@ class _Tree:
             node = c0 + code
         return np.concatenate(found_q), np.concatenate(found_c)
 
-    def _key_layout(self):
-        """Bit layout of the integer key of a cell ``(level, index)`` (:meth:`find_keys`): per axis a shift
-        for its level and one for its index; None when the keys would not fit in 63 bits."""
-        if not hasattr(self, "_layout"):
-            sp = self.space
-            widths = []
-            for a in range(sp.ndim):
-                widths += [int(sp.max_level[a]).bit_length(), int(sp.total_units()[a] - 1).bit_length()]
-            shifts = np.cumsum([0] + widths[:-1]).astype(np.int64)
-            self._layout = (shifts[0::2], shifts[1::2]) if sum(widths) <= 63 else None
-            self._keys_n, self._keys, self._key_ids = 0, np.zeros(0, np.int64), np.zeros(0, np.int64)
-        return self._layout
 
     def _key(self, level, index) -> np.ndarray:
         lsh, ish = self._layout
@@ -329,7 +325,7 @@ class _Tree:
         ids = np.asarray(ids, np.int64)
         total = sp.total_units()
         per_root = sp.units_per_root()
-        keyed = self._key_layout() is not None
+        keyed = self._layout is not None
         level = self.level[ids].astype(np.int64)
         index = self.index[ids]
         if keyed:

@@ -2,7 +2,7 @@
 of rotations (the angle in 2D; the quaternion cube for SO(3); the cube-sphere for axis directions) and
 their reduction by the object's symmetry."""
 
-from .motion import motion_bound
+from .motion import motion_bound, rotation_factor
 from .se2 import SE2, AngleCells
 from .se3 import (
     SE3,
@@ -21,7 +21,7 @@ from .symmetry import SymmetryZones, cuboid_symmetry, generate_group, rotation_d
 
 __all__ = [
     "SE2", "SE3", "AngleCells", "CubeSurfaceCells", "SymmetryZones", "RADIUS_MARGIN",
-    "motion_bound", "rotation_cells", "direction_cells", "uniform_covering_figure",
+    "motion_bound", "rotation_factor", "rotation_cells", "direction_cells", "uniform_covering_figure",
     "cuboid_symmetry", "generate_group", "rotation_distance",
     "quat_angle", "quat_conjugate", "quat_from_axis_angle", "quat_multiply", "quat_normalize",
     "quat_rotate", "quat_to_matrix", "rotation_between", "rotation_from_z",

@@ -18,6 +18,14 @@ import jax.numpy as jnp
 import numpy as np
 
 
+def rotation_factor(rotation_radius):
+    """``κ = 2 sin(min(α, π)/2)``: the most a rotation within geodesic radius ``α`` (rad) moves a point,
+    per metre of its distance from the rotation's centre (2 once ``α ≥ π``). NumPy, or ``jax.numpy``
+    for a JAX array."""
+    xp = jnp if isinstance(rotation_radius, jax.Array) else np
+    return 2 * xp.sin(0.5 * xp.minimum(xp.asarray(rotation_radius), xp.pi))
+
+
 def motion_bound(translation_half_widths, rotation_radius, radius):
     """δ (m): how far any point within ``radius`` (m) of the body's origin can be from where the cell's
     centre pose puts it, for a cell of translation half-widths ``translation_half_widths[..., d]`` (m) and
@@ -26,5 +34,4 @@ def motion_bound(translation_half_widths, rotation_radius, radius):
     args = (translation_half_widths, rotation_radius, radius)
     xp = jnp if any(isinstance(a, jax.Array) for a in args) else np
     h = xp.asarray(translation_half_widths)
-    alpha = xp.minimum(xp.asarray(rotation_radius), xp.pi)
-    return xp.sqrt(xp.sum(h * h, axis=-1)) + 2 * xp.asarray(radius) * xp.sin(0.5 * alpha)
+    return xp.sqrt(xp.sum(h * h, axis=-1)) + xp.asarray(radius) * rotation_factor(xp.asarray(rotation_radius))
