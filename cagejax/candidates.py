@@ -72,7 +72,8 @@ from .caging import VERDICTS
 
 GRASP = VERDICTS.index("grasp")
 NOT_CAGED = VERDICTS.index("not_caged")
-CONTROL_VERDICTS = (VERDICTS.index("cage_only"), NOT_CAGED)
+CAGE_ONLY = VERDICTS.index("cage_only")
+CONTROL_VERDICTS = (CAGE_ONLY, NOT_CAGED)
 # the measures a row carries, in this order, where the Dataset has them (the first two always)
 ALWAYS = ("escape_clearance", "deformation_depth")
 MEASURES = ALWAYS + ("pose_tolerance_translation", "pose_tolerance_rotation",
@@ -89,7 +90,7 @@ def decisive(verdict: np.ndarray, escape_clearance: np.ndarray, margin: float) -
     or ``cage_only`` with escape clearance ``≤ -margin`` (m; NaN is never decisive)."""
     esc = np.asarray(escape_clearance, float)
     with np.errstate(invalid="ignore"):
-        return ((verdict == NOT_CAGED) & (esc >= margin)) | ((verdict == CONTROL_VERDICTS[0]) & (-esc >= margin))
+        return ((verdict == NOT_CAGED) & (esc >= margin)) | ((verdict == CAGE_ONLY) & (-esc >= margin))
 
 
 def pick(ds, k: int = 5, controls: int = DEFAULT_CONTROLS, margin: float = DEFAULT_MARGIN) -> list[dict]:

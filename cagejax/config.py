@@ -12,14 +12,15 @@ Keys (docs/contracts.md)::
     sweep:  {width: {start: 0.04, stop: 0.06, num: 21}, pad_thickness: [0.004, 0.006]}   # optional
     candidates: {controls: 3, control_margin: 0.001}   # optional: the negative controls (cagejax.candidates)
 
-A 3D object (``object.shape`` in :data:`cagejax.shapes3d.SHAPES_3D`; only the sphere can be checked so
-far) takes a 3D hand (:data:`cagejax.hands3d.HANDS_3D`; the object's dimension decides which
-``primitives`` family is meant) and 3D poses and grid::
+A 3D object (``object.shape`` in :data:`cagejax.shapes3d.SHAPES_3D`, each checked by
+:func:`cagejax.caging3d.check3d`) takes a 3D hand (:data:`cagejax.hands3d.HANDS_3D`; the object's
+dimension decides which ``primitives`` family is meant) and 3D poses and grid::
 
     object: {shape: sphere, params: {radius: 0.02}, pose: {pos: [x, y, z], quat: [w, x, y, z]}}
     hand:   {type: primitives, params: {rigid: [...], soft: [...]}, pose: {pos: [...], quat: [...]}}
     grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
-             max_cells: 1000000, max_seconds: 60}
+             max_cells: 1000000, max_seconds: 60, rotation_base: null, rotation_levels: null,
+             sample_spacing: null}
 
 (``quat`` optional, unit within 1e-3 and then normalised.) A 3D ``sweep`` takes the hand's scalar
 parameters (``width`` of a ``u_gripper``; ``theta1``, ``theta2`` of a ``finger_hand``, in rad) and the
