@@ -101,7 +101,8 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
     # the check's own sampling where it is known (a sphere: its skeleton, spacing ρ); else ρ/16
     spacing = rho if shape.symmetry() == "all" else rho / 16
     geom = cl.geometry(shape, hand.rigid_parts(), hand.soft_parts(), spacing,
-                       translation_box=np.stack([lower, upper]), use_skeleton=True if skeleton else None)
+                       translation_box=np.stack([lower, upper]), use_skeleton=True if skeleton else None,
+                       use_hand_skeleton=not skeleton)
     n = cl.CHUNKS[1]
     rng = np.random.default_rng(0)
     pos = jnp.asarray(lower + rng.random((n, 3)) * (upper - lower), jnp.float32)
@@ -111,14 +112,14 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
         quat = rng.normal(size=(n, 4))
         quat /= np.linalg.norm(quat, axis=1, keepdims=True)
     quat = jnp.asarray(quat, jnp.float32)
-    samples = jnp.asarray(geom.samples)
-    args = (geom.shape, geom.rigid, geom.soft, samples, pos, quat)
+    args = cl.kernel_arrays(geom) + (np.float32(geom.hand_error), np.float32(geom.in_cap), pos, quat)
     cl.raw_clearance(*args).block_until_ready()
     best, med = check2d._best_and_median(lambda: cl.raw_clearance(*args).block_until_ready(), reps)
     total, whiles = check2d.jaxpr_flops(jax.make_jaxpr(cl.raw_clearance)(*args).jaxpr)
     fl, ev = total / n, cl.sdf_evaluations_per_config(geom)
     return {"chunk": n, "samples": int(geom.samples.shape[0]), "skeleton": bool(geom.skeleton),
-            "parts": [int(geom.rigid.count), int(geom.soft.count)], "flops_per_config": fl,
+            "hand_skeleton_rows": [int(geom.hand_rigid.shape[0]), int(geom.hand_soft.shape[0])],
+            "parts": [int(geom.sampled_rigid.count), int(geom.sampled_soft.count)], "flops_per_config": fl,
             "while_loops_in_kernel": whiles, "sdf_evals_per_config": ev, "time_s": best, "time_s_median": med,
             "gflops": n * fl / best / 1e9, "gflops_median": n * fl / med / 1e9, "sdf_evals_s": n * ev / best}
 

@@ -461,7 +461,7 @@ class _Engine:
         # samples grow about 4x per halving, skeleton points 2x)
         grow = 2 if self.geom0.skeleton else 4
         self.step_cap = 0
-        while self.step_cap < spec.spacing_steps and self.geom0.sample_error > 0 \
+        while self.step_cap < spec.spacing_steps and self.geom0.covering_error > 0 \
                 and self.geom0.sample_count * grow ** (self.step_cap + 1) <= MAX_SAMPLES:
             self.step_cap += 1
         self.bbox = np.asarray(self.geom0.bbox_all, np.float64)
@@ -477,11 +477,12 @@ class _Engine:
         if step not in self.geoms:
             h = self.h0 / (1 << step)
             self.geoms[step] = _cl3.geometry(self.shape, self.rigid, self.soft, h if not self.skeleton_only else
-                                             max(self.h0, self.space.radius), translation_box=self.box)
+                                             max(self.h0, self.space.radius), translation_box=self.box,
+                                             use_hand_skeleton=self.shape.skeleton() is None)
         return self.geoms[step]
 
     def sample_error(self, steps: np.ndarray) -> np.ndarray:
-        return np.array([self.geom(int(s)).sample_error for s in range(int(np.max(steps, initial=0)) + 1)])[steps]
+        return np.array([self.geom(int(s)).covering_error for s in range(int(np.max(steps, initial=0)) + 1)])[steps]
 
     def _mark_distant(self, ids) -> None:
         """Cells whose translation box is farther than ρ from the parts' bounding box: certainly free of
@@ -681,7 +682,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
         eng.sdf += _cl3.sdf_evaluations_per_config(geom)
         lo_q, hi_q = float(b[LOWER_R, 0]), float(b[UPPER_R, 0])
         interference = True if hi_q < 0 else (False if lo_q > 0 else None)
-        if interference is not None or hi_q - lo_q < tol or geom.sample_error <= 0 or step >= eng.step_cap:
+        if interference is not None or hi_q - lo_q < tol or geom.covering_error <= 0 or step >= eng.step_cap:
             break
         step = min(step + 2, eng.step_cap)
     lo_soft_q = float(b[LOWER_S, 0])         # c'(q_obj) >= this: q_obj's own lower bound on max c'

@@ -254,19 +254,23 @@ def cuboid_truth(shape, rigid, soft):
     return truth
 
 
-def cuboid_scene(rng):
+def cuboid_scene(rng, hand_skeleton=False):
     shape = Cuboid.build([0.04, 0.025, 0.015])
     rigid, soft = spheres_hand(rng)
-    geom = c3.geometry(shape, rigid, soft, 0.012, translation_box=[[-0.15] * 3, [0.15] * 3])
+    geom = c3.geometry(shape, rigid, soft, 0.012, translation_box=[[-0.15] * 3, [0.15] * 3],
+                       use_hand_skeleton=hand_skeleton)
     return shape, rigid, soft, geom
 
 
-def test_bounds_sound_cuboid_with_rotations():
-    """A cuboid (coarse boundary samples) against balls that it can swallow, in cells with rotations up
-    to 0.6 rad: the exact distance lies within the bounds at every sampled pose."""
+@pytest.mark.parametrize("hand_skeleton", [False, True], ids=["samples", "hand-skeleton"])
+def test_bounds_sound_cuboid_with_rotations(hand_skeleton):
+    """A cuboid (coarse boundary samples, or the hand's balls seen through their centres) against balls
+    that it can swallow, in cells with rotations up to 0.6 rad: the exact distance lies within the
+    bounds at every sampled pose."""
     rng = np.random.default_rng(5)
     for _ in range(3):
-        shape, rigid, soft, geom = cuboid_scene(rng)
+        shape, rigid, soft, geom = cuboid_scene(rng, hand_skeleton)
+        assert (geom.sampled_rigid.count == 0) == hand_skeleton
         cells = random_cells(rng, 40, 0.03, 0.003, 0.6) + random_cells(rng, 10, 0.004, 0.001, 0.3)
         assert check_sound(geom, cells, rng, cuboid_truth(shape, rigid, soft)) == 0
 
@@ -498,11 +502,12 @@ def ellipsoid_distance_np(p, radii):
     return np.linalg.norm(p - x, axis=-1)
 
 
-def ellipsoid_scene(rng):
+def ellipsoid_scene(rng, hand_skeleton=False):
     shape = Ellipsoid.build([0.03, 0.02, 0.012])
     rigid, soft = spheres_hand(rng)
     radii = np.asarray(shape.radii, np.float64)
-    geom = c3.geometry(shape, rigid, soft, 0.006, translation_box=[[-0.15] * 3, [0.15] * 3])
+    geom = c3.geometry(shape, rigid, soft, 0.006, translation_box=[[-0.15] * 3, [0.15] * 3],
+                       use_hand_skeleton=hand_skeleton)
 
     def truth(t, q, which):
         rows = [np.asarray(rigid.spheres, np.float64)] + ([np.asarray(soft.spheres, np.float64)] if which else [])
@@ -515,14 +520,16 @@ def ellipsoid_scene(rng):
     return geom, truth
 
 
-def test_bounds_sound_bound_sdf_object():
+@pytest.mark.parametrize("hand_skeleton", [False, True], ids=["samples", "hand-skeleton"])
+def test_bounds_sound_bound_sdf_object(hand_skeleton):
     """An ellipsoid, whose SDF only bounds the distance (by up to min/max of its radii): the bounds still
-    enclose the exact distance, because a positive ``in`` is kept out of ``upper``; letting it in makes
-    ``upper`` fall below the true distance on the same scenes."""
+    enclose the exact distance, because a positive ``in`` (or a positive SDF at a hand-skeleton point)
+    is kept out of ``upper``; letting it in makes ``upper`` fall below the true distance on the same
+    scenes."""
     rng = np.random.default_rng(9)
     bad_if_used = 0
     for _ in range(2):
-        geom, truth = ellipsoid_scene(rng)
+        geom, truth = ellipsoid_scene(rng, hand_skeleton)
         assert geom.in_cap == 0.0
         cells = random_cells(rng, 40, 0.035, 0.002, 0.3)
         state = rng.bit_generator.state
@@ -530,3 +537,96 @@ def test_bounds_sound_bound_sdf_object():
         rng.bit_generator.state = state
         bad_if_used += check_sound(dataclasses.replace(geom, in_cap=np.inf), cells, rng, truth)
     assert bad_if_used > 0
+
+
+# --- the hand-skeleton form against capsules, rods, tori and boxes ----------------------------------
+
+
+def _part_points(parts: Parts3D, spacing):
+    """Dense points of each active part for a reference distance: ``(points[P, 3], radius[P])`` whose
+    balls make up the part's balls-swept primitives (spheres, capsules, tori: skeleton points and their
+    radius) and cover the boundary of its boxes and cylinders (surface points, radius 0); every point
+    of a skeleton or a boundary within ``spacing`` of one of them."""
+    f = lambda name: np.asarray(getattr(parts, name), np.float64)  # noqa: E731
+    pts, rad = [], []
+    balls = Parts3D.make(spheres=f("spheres")[np.asarray(parts.sphere_active)],
+                         capsules=f("capsules")[np.asarray(parts.capsule_active)],
+                         tori=f("tori")[np.asarray(parts.torus_active)])
+    if balls.count:
+        s, _ = c3.skeleton_samples(balls, spacing)
+        pts.append(s[:, :3])
+        rad.append(s[:, 3])
+    for row, on in zip(f("boxes"), np.asarray(parts.box_active)):
+        if on:
+            n = np.maximum(2, np.ceil(2 * row[3:6] / spacing).astype(int) + 1)
+            axes = [np.linspace(-h, h, k) for h, k in zip(row[3:6], n)]
+            for a in range(3):
+                for side in (-1, 1):
+                    grid = np.stack(np.meshgrid(*[axes[b] if b != a else [side * row[3 + a]] for b in range(3)],
+                                                indexing="ij"), -1).reshape(-1, 3)
+                    pts.append(row[0:3] + grid @ quat_matrix(row[6:10]).T)
+                    rad.append(np.zeros(len(grid)))
+    for row, on in zip(f("cylinders"), np.asarray(parts.cylinder_active)):
+        if on:
+            a, b, r = row[0:3], row[3:6], row[6]
+            u = (b - a) / np.linalg.norm(b - a)
+            e1 = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])
+            e1 /= np.linalg.norm(e1)
+            e2 = np.cross(u, e1)
+            phi = np.linspace(0, 2 * np.pi, max(8, int(np.ceil(2 * np.pi * r / spacing))), endpoint=False)
+            ring = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
+            t = np.linspace(0, 1, max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1))
+            lateral = (a + t[:, None, None] * (b - a) + r * ring[None]).reshape(-1, 3)
+            rr = np.linspace(0, r, max(2, int(np.ceil(r / spacing)) + 1))
+            disc = (rr[:, None, None] * ring[None]).reshape(-1, 3)
+            pts += [lateral, a + disc, b + disc]
+            rad += [np.zeros(len(lateral)), np.zeros(2 * len(disc))]
+    return np.concatenate(pts), np.concatenate(rad)
+
+
+def test_bounds_sound_hand_skeleton_capsules_rods_tori():
+    """A cuboid seen by the hand-skeleton form (capsules, spheres, tori and rods through their axis
+    points; a box and a wide cylinder left to the samples), in cells with rotations up to 0.5 rad: the
+    distance from dense points of every part (within 0.25 mm of each skeleton and surface) brackets the
+    exact one, and the bounds never contradict it; the rods' flat ends are covered (outer capsule) and
+    never overstated (inner balls)."""
+    rng = np.random.default_rng(21)
+    shape = Cuboid.build([0.04, 0.025, 0.015])
+    half = np.asarray(shape.half_size, np.float64)
+    eps = 2.5e-4
+    rigid = Parts3D.make(capsules=[[-0.03, 0.02, 0.0, 0.03, 0.02, 0.0, 0.004]],
+                         cylinders=[[0.0, -0.03, -0.02, 0.0, -0.03, 0.02, 0.004],      # a rod (r <= L/2)
+                                    [0.03, 0.0, -0.012, 0.03, 0.0, -0.008, 0.006]],   # a disc: sampled
+                         spheres=[[0.0, 0.0, 0.018, 0.003]],
+                         boxes=[[-0.03, -0.01, 0.0, 0.004, 0.004, 0.008]])
+    soft = Parts3D.make(tori=[[0.0, 0.0, -0.02, 0.0, 0.0, 1.0, 0.012, 0.003]],
+                        cylinders=[[-0.02, 0.0, 0.015, 0.02, 0.0, 0.015, 0.003]])
+    geom = c3.geometry(shape, rigid, soft, 0.004, translation_box=[[-0.15] * 3, [0.15] * 3], use_hand_skeleton=True)
+    assert geom.sampled_rigid.counts["boxes"] == 1 and geom.sampled_rigid.counts["cylinders"] == 1
+    assert geom.sampled_soft.count == 0 and geom.hand_error > 0
+    dense = [_part_points(rigid, eps), _part_points(soft, eps)]
+
+    def truth(t, q):
+        rot = quat_matrix(q)
+        out = []
+        for which in (0, 1):
+            pts = np.concatenate([dense[0][0]] + ([dense[1][0]] if which else []))
+            rad = np.concatenate([dense[0][1]] + ([dense[1][1]] if which else []))
+            local = np.einsum("nji,nkj->nki", rot, pts[None] - t[:, None])
+            out.append(np.min(box_sdf(local, half) - rad, 1))     # >= the exact distance, by <= eps
+        return out
+    bad = checked = 0
+    widths = []
+    for cp, cq, hw, alpha in random_cells(rng, 60, 0.03, 0.003, 0.5) + random_cells(rng, 20, 0.01, 0.0005, 0.05):
+        b = c3.evaluate(geom, cp[None], cq[None], cells=(hw, alpha))[:, 0]
+        t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
+        for (lo, up), d in zip(((b[0], b[2]), (b[3], b[5])), truth(t, q)):
+            apart, overlap = d - eps > 0, d < 0
+            bad += int(np.sum(overlap & (lo > 1e-9)))
+            bad += int(np.sum(apart & ((lo > d + 1e-9) | (up < d - eps - 1e-9))))
+            checked += int(np.sum(apart)) + int(np.sum(overlap))
+            if alpha <= 0.05 and np.all(d < 0.01):
+                widths.append(up - lo)
+    assert checked > 1000 and bad == 0
+    # not vacuous: small cells near the parts get intervals of a few millimetres at most
+    assert len(widths) > 5 and np.median(widths) < 0.006, (len(widths), np.median(widths))

@@ -78,6 +78,35 @@ So for every pose of the cell: if the object is apart from the parts at distance
 ``upper < 0`` proves the overlap). The nominal clearance ``c = min(obj, out)`` (clipped to ``[lower,
 upper]``) feeds the continuous measures.
 
+**Hand-skeleton form.** Parts that are balls swept along a skeleton (spheres, capsules, tori) and
+*rods* (cylinders of radius ``r`` at most half their length) can be seen from the object instead: rows
+``(c_j, r_j, r'_j)`` of points ``c_j`` of the part's skeleton (the rod's axis), every skeleton point
+within ``e_h`` of a row of its primitive, with an *outer* radius ``r_j`` (the union of the balls
+``B(c, r_j)`` over the skeleton contains the part: for a rod, the capsule of its radius) and an *inner*
+radius ``r'_j`` (``B(c_j, r'_j)`` lies in the part: a rod's axis point at ``t`` from the nearer end gets
+``min(r, t)``). With ``l_j = Rᵀ(c_j − t)``, ``s_j = sdf_O(l_j)`` and ``m_j = κ·min(|l_j|, ρ)``, for every
+pose ``q'`` of the cell:
+
+- *Free / distance from below.* Every point ``x`` of the part is in a ball ``B(c, r_j)`` with ``c`` a
+  skeleton point within ``e_h`` of ``c_j``, so ``dist(x, O(q')) >= dist(c_j, O(q')) − e_h − r_j``, and
+  ``dist(c_j, O(q')) >= dist(c_j, O(q)) − |w| − m_j`` (the pose's motion of the point ``l_j`` seen from
+  the object, as for the reference points) ``>= s_j − |w| − m_j`` (``sdf_O`` never overstates a
+  distance; when ``s_j < 0`` the right side is negative). So ``dist(O(q'), part) >= min_j (s_j − r_j −
+  m_j) − e_h − |w|``, and a positive value proves the part and ``O(q')`` apart — whole balls are
+  bounded, so no ``out`` term is needed for these parts and no part can be swallowed unseen.
+- *Blocked / distance from above.* ``dist(c_j, O(q')) <= max(s_j + m_j + |w|, 0)`` where ``sdf_O`` is
+  exact outside (``s_j >= 0``), and also when ``s_j < 0``: the ball ``B(l_j, −s_j)`` lies in the object,
+  and the cell's poses move it by at most ``|w| + m_j``. The ball ``B(c_j, r'_j)`` lies in the part, so
+  the distance is at most ``s_j + m_j + |w| − r'_j``, and a negative value proves an overlap. For a
+  ``"bound"`` SDF only the rows with ``s_j < 0`` are used.
+
+These enter the rows ``out`` (nominal ``min_j (s_j − r_j)``), ``out moved`` (with ``− m_j − e_h``) and
+``in moved`` of :func:`_terms`; the samples then meet only the other parts (boxes, wide cylinders). A
+rod's axis needs ``L/h`` points against ``≈ A/h²`` boundary samples of the object, each against every
+part: for the U gripper's rods this cuts the kernel's work per cell by one to two orders of magnitude
+(docs/engine3d.md). The cost is looseness where the outer capsule sticks out of a rod's flat end (by at
+most ``r``) and at its rim (the inner balls shrink there).
+
 **Samples or skeleton.** A skeleton needs far fewer points for the same error ``e`` (a torus of major
 radius ``R`` needs ``≈ πR/e`` points on its centre circle against ``≈ 4π²Rr/e²`` on its surface) and has
 no ``out`` blind spot; :func:`geometry` uses it whenever the shape has one.
@@ -172,10 +201,52 @@ def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, flo
     return np.concatenate(rows, 0).reshape(-1, 4), err
 
 
+ROD_ASPECT = 0.5         # a hand cylinder joins the hand skeleton when radius <= ROD_ASPECT * length
+HAND_SPACING = 0.25      # hand-skeleton spacing as a fraction of the sample spacing (1D: cheap to refine)
+_FAR_RADIUS = -1e30      # radius of the padding row of an empty hand skeleton: its terms are +huge
+
+
+def hand_skeleton(parts: Parts3D, spacing: float) -> tuple[np.ndarray, float, Parts3D]:
+    """The parts of a hand that are balls swept along a skeleton, as points for the *hand-skeleton
+    form* (module docstring): ``rows[M, 5]`` = (point (3, hand frame), outer radius, inner radius), the
+    covering error ``e_h`` (m; every skeleton point within ``e_h <= spacing / 2`` of a row of its own
+    primitive) and the *rest*: a :class:`Parts3D` of the parts left to the object's samples (boxes and
+    the cylinders wider than ``ROD_ASPECT`` × their length).
+
+    Spheres (centre), capsules (points of the segment) and tori (points of the centre circle) are
+    exactly unions of balls of their radius: outer = inner = radius. A *rod*, a cylinder of radius
+    ``r`` at most ``ROD_ASPECT`` × its length ``L``, is sampled on its axis: the capsule of radius ``r``
+    (outer radius) contains it, and the ball of radius ``min(r, t, L − t)`` about the axis point at
+    ``t`` from one end (inner radius) lies in it. Spacing as :func:`skeleton_samples`."""
+    act = {k: np.asarray(getattr(parts, k + "_active"), bool) for k in ("box", "sphere", "capsule", "cylinder",
+                                                                         "torus")}
+    cyl = np.asarray(parts.cylinders, np.float64)
+    length = np.linalg.norm(cyl[:, 3:6] - cyl[:, 0:3], axis=1)
+    rod = act["cylinder"] & (cyl[:, 6] <= ROD_ASPECT * length)
+    balls = Parts3D.make(spheres=np.asarray(parts.spheres)[act["sphere"]],
+                         capsules=np.asarray(parts.capsules)[act["capsule"]], tori=np.asarray(parts.tori)[act["torus"]])
+    rows, err = [], 0.0
+    if balls.count:
+        pts, err = skeleton_samples(balls, spacing)
+        rows.append(np.concatenate([pts, pts[:, 3:4]], 1))
+    for row in cyl[rod]:
+        a, b, r = row[0:3], row[3:6], row[6]
+        span = float(np.linalg.norm(b - a))
+        n = max(1, math.ceil(span / spacing))
+        t = np.arange(n + 1) / n
+        inner = np.minimum(r, np.minimum(t, 1 - t) * span)
+        rows.append(np.concatenate([a + t[:, None] * (b - a), np.full((n + 1, 1), r), inner[:, None]], 1))
+        err = max(err, span / (2 * n))
+    rest = Parts3D.make(boxes=np.asarray(parts.boxes)[act["box"]], cylinders=cyl[act["cylinder"] & ~rod])
+    rows = np.concatenate(rows, 0) if rows else np.zeros((0, 5))
+    return rows, float(err), rest
+
+
 def _padded(samples: np.ndarray) -> np.ndarray:
-    """``samples`` repeated at the end (a repeated sample leaves every minimum unchanged) to a multiple
-    of ``_BLOCK`` whose block count is ``2^j`` or ``3·2^(j−1)``: few compiled shapes serve every count as
-    the sample spacing is refined (consecutive sizes differ by 3/2 or 4/3, so at most half more work)."""
+    """``samples`` (rows) repeated at the end (a repeated sample leaves every minimum unchanged) to a
+    multiple of ``_BLOCK`` whose block count is ``2^j`` or ``3·2^(j−1)``: few compiled shapes serve every
+    count as the sample spacing is refined (consecutive sizes differ by 3/2 or 4/3, so at most half more
+    work)."""
     blocks = max(1, -(-len(samples) // _BLOCK))
     j = max(0, math.ceil(math.log2(blocks)))
     size = 2 ** j if j < 2 or 3 * 2 ** (j - 2) < blocks else 3 * 2 ** (j - 2)
@@ -197,7 +268,9 @@ def _hand_min_over_samples(rigid: Parts3D, soft: Parts3D, samples, rot, pos, kap
     blocks of ``_BLOCK`` samples carrying elementwise minima over the configurations (memory
     ``_BLOCK × C × primitives``)."""
     def body(carry, blk):                                            # blk: [K, 4]
-        w = jnp.einsum("cij,kj->kci", rot, blk[:, :3]) + pos[None]     # [K, C, 3], hand frame
+        p = blk[:, None, :3]                                            # [K, 1, 3]
+        w = jnp.stack([p[..., 0] * rot[None, :, i, 0] + p[..., 1] * rot[None, :, i, 1] + p[..., 2] * rot[None, :, i, 2]
+                       + pos[None, :, i] for i in range(3)], -1)        # R s + t, [K, C, 3], hand frame
         r = blk[:, 3:4]
         norm = jnp.sqrt(jnp.sum(blk[:, :3] * blk[:, :3], axis=1))[:, None]
         m_lo = jnp.minimum(norm + e, radius) * kappa[None]               # [K, C]
@@ -225,7 +298,8 @@ def _object_terms(shape, parts: Parts3D, rot, pos, kappa, radius):
         inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
         return inf, inf, inf
     d = refs[:, :, None, :] - pos[None, None]                         # [P, 8, C, 3]
-    local = jnp.einsum("cji,pkcj->pkci", rot, d)                       # Rᵀ d
+    local = jnp.stack([d[..., 0] * rot[:, 0, i] + d[..., 1] * rot[:, 1, i] + d[..., 2] * rot[:, 2, i]
+                       for i in range(3)], -1)                         # Rᵀ d, elementwise
     v = shape.sdf(local)                                               # [P, 8, C]
     m = jnp.minimum(jnp.sqrt(jnp.sum(local * local, axis=-1)), radius) * kappa
     act = parts.active()[:, None]
@@ -235,24 +309,60 @@ def _object_terms(shape, parts: Parts3D, rot, pos, kappa, radius):
     return jnp.min(out, axis=0), jnp.min(out_m, axis=0), jnp.min(in_m, axis=0)
 
 
-def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat, kappa, e, radius):
+def _hand_skeleton_terms(shape, rows, rot, pos, kappa, e_h, radius, in_cap):
+    """``(out, out_moved, in_moved)`` (``[C]`` each) of the hand-skeleton rows ``(c_j, r_j, r'_j)``
+    (:func:`hand_skeleton`): with ``l_j = Rᵀ (c_j − t)``, ``s_j = sdf_O(l_j)`` and ``m_j = κ·min(|l_j|,
+    ρ)``, ``out = min_j (s_j − r_j)`` (nominal), ``out_moved = min_j (s_j − r_j − m_j) − e_h`` and
+    ``in_moved = min_j (s_j + m_j − r'_j)`` over the rows whose ``s_j < in_cap`` (a ``"bound"`` SDF
+    may understate a positive distance: only its negative values are used there). Module docstring,
+    *hand-skeleton form*."""
+    shift = jnp.einsum("cji,cj->ci", rot, pos)                        # Rᵀ t, [C, 3]
+
+    def body(carry, blk):                                            # blk: [K, 5]
+        c = blk[:, None, :3]                                            # [K, 1, 3]
+        # Rᵀ (c − t) written out elementwise ([K, C] per coordinate; a batched 3 × 3 product is slow on CPU)
+        local = jnp.stack([c[..., 0] * rot[None, :, 0, i] + c[..., 1] * rot[None, :, 1, i] + c[..., 2] * rot[None, :, 2, i]
+                           - shift[None, :, i] for i in range(3)], -1)  # [K, C, 3]
+        v = shape.sdf(local)                                            # [K, C]
+        m = jnp.minimum(jnp.sqrt(jnp.sum(local * local, axis=-1)), radius) * kappa[None]
+        outer, inner = blk[:, 3:4], blk[:, 4:5]
+        up = jnp.where(v < in_cap, v + m - inner, jnp.inf)
+        return (jnp.minimum(carry[0], jnp.min(v - outer, axis=0)), jnp.minimum(carry[1], jnp.min(v - outer - m, axis=0)),
+                jnp.minimum(carry[2], jnp.min(up, axis=0))), None
+
+    inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
+    (out, out_m, in_m), _ = lax.scan(body, (inf,) * 3, rows.reshape(-1, _BLOCK, 5))
+    return out, out_m - e_h, in_m
+
+
+def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, kappa, e, e_h, radius,
+           in_cap):
     """``[12, C]``: per part set (rigid, then rigid ∪ soft) the rows ``obj, obj lowered, obj raised,
-    out, out moved, in moved`` (:func:`_hand_min_over_samples`, :func:`_object_terms`)."""
+    out, out moved, in moved`` (:func:`_hand_min_over_samples`, :func:`_object_terms`); ``rigid`` and
+    ``soft`` are the parts the samples see, the hand-skeleton rows (:func:`_hand_skeleton_terms`) of
+    the others enter ``out``, ``out moved`` and ``in moved``."""
     rot = _rotations(quat)
     mins = _hand_min_over_samples(rigid, soft, samples, rot, pos, kappa, e, radius)
     obj_r, obj_s = mins[:3], mins[3:]
-    out_r = _object_terms(shape, rigid, rot, pos, kappa, radius)
-    out_s = _object_terms(shape, soft, rot, pos, kappa, radius)
+    sets = []
+    for parts, rows in ((rigid, hand_rigid), (soft, hand_soft)):
+        refs = _object_terms(shape, parts, rot, pos, kappa, radius)
+        skel = _hand_skeleton_terms(shape, rows, rot, pos, kappa, e_h, radius, in_cap)
+        sets.append(tuple(jnp.minimum(a, b) for a, b in zip(refs, skel)))
+    out_r, out_s = sets
     both = [jnp.minimum(a, b) for a, b in zip(obj_r + out_r, obj_s + out_s)]
     return jnp.stack(list(obj_r + out_r) + both)
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat):
+def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, e_h, in_cap, pos, quat):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at the object poses
     ``pos[C, 3]`` (m), ``quat[C, 4]`` (``w x y z``; hand frame). ``samples[M, 4]``: object-frame points
-    and radii (module docstring), ``M`` a multiple of 16. Pure and traceable; float32 in the engine."""
-    t = _terms(shape, rigid, soft, samples, pos, quat, jnp.zeros(pos.shape[:1], pos.dtype), 0.0, jnp.inf)
+    and radii against the parts ``rigid`` and ``soft``; ``hand_rigid``, ``hand_soft``: hand-skeleton
+    rows ``[K, 5]`` of the other parts, covering error ``e_h`` (module docstring; ``M`` and ``K``
+    multiples of 16). Pure and traceable; float32 in the engine."""
+    zero = jnp.zeros(pos.shape[:1], pos.dtype)
+    t = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, zero, 0.0, e_h, jnp.inf, in_cap)
     return t[jnp.array(_NOMINAL_ROWS)]
 
 
@@ -275,40 +385,73 @@ class Geometry3D:
     in_cap: float                 # 'in' enters 'upper' only below this: +inf (SDF exact outside) or 0 ("bound")
     translation_limit: float      # T: largest |coordinate| of a pose the allowance covers (m)
     rounding: float               # float32 rounding allowance added to every bound (m)
+    sampled_rigid: Parts3D = None  # the rigid parts the samples see (all of them without a hand skeleton)
+    sampled_soft: Parts3D = None   # … of the soft parts
+    hand_rigid: np.ndarray = None  # [K, 5] hand-skeleton rows of the other rigid parts, padded (float32)
+    hand_soft: np.ndarray = None   # … of the other soft parts
+    hand_error: float = 0.0        # e_h: covering error of the hand skeleton (m)
+
+    @property
+    def covering_error(self) -> float:
+        """The largest covering error a bound uses (m): the samples' (when some part sees them) and
+        the hand skeleton's; 0 when every bound is exact in its sampling."""
+        sampled = self.sampled_rigid.count + self.sampled_soft.count > 0
+        return max(self.sample_error if sampled else 0.0, self.hand_error)
+
+
+def _hand_rows(rows: np.ndarray) -> np.ndarray:
+    """Hand-skeleton rows padded to the scan block (one far row when there are none)."""
+    if not len(rows):
+        rows = np.array([[0.0, 0.0, 0.0, _FAR_RADIUS, _FAR_RADIUS]])
+    return _padded(np.asarray(rows, np.float64))
 
 
 def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_box=None,
-             use_skeleton: bool | None = None) -> Geometry3D:
+             use_skeleton: bool | None = None, use_hand_skeleton: bool = False) -> Geometry3D:
     """Prepare the clearance of ``shape`` against one hand's ``rigid`` and ``soft`` parts with sample
     spacing ``spacing`` (m; covering error ``spacing / 2``): the skeleton's points when the shape has a
-    skeleton (unless ``use_skeleton`` is False), else its boundary samples. ``translation_box`` (``[2,
-    3]``, hand frame, m): where the poses will lie, for the rounding allowance; default the parts'
-    bounding box grown by twice the circumradius (beyond it the far-cell rule decides)."""
+    skeleton (unless ``use_skeleton`` is False), else its boundary samples. ``use_hand_skeleton``: the
+    hand's spheres, capsules, tori and rods are seen through their own skeleton at ``HAND_SPACING`` ×
+    the spacing (:func:`hand_skeleton`, module docstring), the samples only meet the other parts.
+    ``translation_box`` (``[2, 3]``, hand frame, m): where the poses will lie, for the rounding
+    allowance; default the parts' bounding box grown by twice the circumradius (beyond it the far-cell
+    rule decides)."""
     rho = float(shape.circumradius())
     skel = shape.skeleton() if use_skeleton in (None, True) else None
     if use_skeleton and skel is None:
         raise ValueError(f"shape {shape.name!r} has no skeleton")
+    both = Parts3D.concat(rigid, soft)
+    bbox_r, bbox_a = rigid.bounds(), both.bounds()
+    if use_hand_skeleton:
+        rows_r, err_r, sampled_r = hand_skeleton(rigid, HAND_SPACING * spacing)
+        rows_s, err_s, sampled_s = hand_skeleton(soft, HAND_SPACING * spacing)
+        hand_err = max(err_r, err_s)
+    else:
+        rows_r = rows_s = np.zeros((0, 5))
+        sampled_r, sampled_s, hand_err = rigid, soft, 0.0
     if skel is not None:
         samples, err = skeleton_samples(skel, spacing)
+    elif sampled_r.count + sampled_s.count == 0:     # no part sees the samples: one stands for them all
+        samples, err = np.zeros((1, 4)), 0.5 * spacing
     else:
         samples, err = np.asarray(shape.boundary_samples(spacing), np.float64), 0.5 * spacing
         samples = np.concatenate([samples, np.zeros((len(samples), 1))], 1)
-    both = Parts3D.concat(rigid, soft)
-    bbox_r, bbox_a = rigid.bounds(), both.bounds()
     if translation_box is None:
         translation_box = np.stack([bbox_a[0] - 2 * rho, bbox_a[1] + 2 * rho])
     limit = float(np.max(np.abs(np.asarray(translation_box, np.float64))))
     rounding = rounding_allowance_3d(translation_box, np.stack([bbox_r, bbox_a]), rho)
     return Geometry3D(shape, rigid, soft, _padded(samples), len(samples), float(err), skel is not None, rho,
-                      bbox_r, bbox_a, 0.0 if shape.SDF_KIND == "bound" else math.inf, limit, rounding)
+                      bbox_r, bbox_a, 0.0 if shape.SDF_KIND == "bound" else math.inf, limit, rounding,
+                      sampled_r, sampled_s, _hand_rows(rows_r), _hand_rows(rows_s), float(hand_err))
 
 
 def sdf_evaluations_per_config(geom: Geometry3D) -> int:
-    """Point-SDF evaluations of one configuration: every (padded) sample against every primitive of
-    the rigid and the soft parts (inactive ones too: they are evaluated), plus 8 reference points per
-    primitive against the object."""
-    parts = geom.rigid.count + geom.soft.count
-    return int(geom.samples.shape[0]) * parts + REFERENCE_POINTS * parts
+    """Point-SDF evaluations of one configuration: every (padded) sample against every primitive the
+    samples see (inactive ones too: they are evaluated), 8 reference points per such primitive and one
+    object SDF per (padded) hand-skeleton row."""
+    parts = geom.sampled_rigid.count + geom.sampled_soft.count
+    hand = int(geom.hand_rigid.shape[0]) + int(geom.hand_soft.shape[0])
+    return int(geom.samples.shape[0]) * parts + REFERENCE_POINTS * parts + hand
 
 
 def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
@@ -330,13 +473,13 @@ def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
 
 
 @jax.jit
-def cell_bounds(shape, rigid: Parts3D, soft: Parts3D, samples, pos, quat, hw, kappa, e, radius, bbox_rigid,
-                bbox_all, in_cap, eps):
+def cell_bounds(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, hw, kappa, e, e_h,
+                radius, bbox_rigid, bbox_all, in_cap, eps):
     """``[6, C]`` certified bounds of the cells centred at ``pos[C, 3]``, ``quat[C, 4]`` with translation
     half-widths ``hw[C, 3]`` (m) and rotation factors ``kappa[C] = 2 sin(α/2)`` (α the cell's geodesic
-    radius): each sample and reference point moved by its own distance from the object's origin
-    (module docstring, *per-point motion*)."""
-    terms = _terms(shape, rigid, soft, samples, pos, quat, kappa, e, radius)
+    radius): each sample, reference point and hand-skeleton point moved by its own distance from the
+    object's origin (module docstring, *per-point motion*)."""
+    terms = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, kappa, e, e_h, radius, in_cap)
     return _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps)
 
 
@@ -347,7 +490,7 @@ def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
     hw = np.broadcast_to(np.asarray(half_widths, np.float64), (n, 3))
     kappa = rotation_factor(np.broadcast_to(np.asarray(alpha, np.float64), (n,)))
     # float32 rounding of κ, e and ρ is covered by the allowance's final subtractions
-    scalars = dict(e=f32(geom.sample_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
+    scalars = dict(e=f32(geom.sample_error), e_h=f32(geom.hand_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
                    radius=f32(geom.radius), in_cap=f32(geom.in_cap), eps=f32(geom.rounding))
     return hw.astype(f32), kappa.astype(f32), scalars
 
@@ -357,6 +500,13 @@ def _check_limit(geom: Geometry3D, pos: np.ndarray, half_widths=0.0) -> None:
     if reach > geom.translation_limit * (1 + 1e-6):
         raise ValueError(f"poses reach {reach:g} m from the hand origin, beyond the {geom.translation_limit:g} m "
                          "the geometry's rounding allowance covers (pass a larger translation_box)")
+
+
+def kernel_arrays(geom: Geometry3D) -> tuple:
+    """The leading arguments of :func:`raw_clearance` and :func:`cell_bounds` for ``geom``: shape, the
+    parts the samples see, the samples and the hand-skeleton rows (device arrays)."""
+    return (geom.shape, geom.sampled_rigid, geom.sampled_soft, jnp.asarray(geom.samples), jnp.asarray(geom.hand_rigid),
+            jnp.asarray(geom.hand_soft))
 
 
 def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndarray:
@@ -372,7 +522,7 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
     _check_limit(geom, pos, 0.0 if cells is None else cells[0])
     chunk = next((c for c in CHUNKS if n <= c), CHUNKS[-1])
     per_cell = _cell_args(geom, *cells, n=n) if cells is not None and n else None
-    samples = jnp.asarray(geom.samples)
+    arrays = kernel_arrays(geom)
     pending = []
     for s in range(0, n, chunk):
         rows = [pos[s:s + chunk], quat[s:s + chunk]]
@@ -383,10 +533,9 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
             rows = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in rows]
         p, q = jnp.asarray(rows[0].astype(np.float32)), jnp.asarray(rows[1].astype(np.float32))
         if per_cell is None:
-            pending.append(raw_clearance(geom.shape, geom.rigid, geom.soft, samples, p, q))
+            pending.append(raw_clearance(*arrays, np.float32(geom.hand_error), np.float32(geom.in_cap), p, q))
         else:
-            pending.append(cell_bounds(geom.shape, geom.rigid, geom.soft, samples, p, q, jnp.asarray(rows[2]),
-                                       jnp.asarray(rows[3]), **per_cell[2]))
+            pending.append(cell_bounds(*arrays, p, q, jnp.asarray(rows[2]), jnp.asarray(rows[3]), **per_cell[2]))
     if not pending:
         return np.empty((N_RAW, 0), np.float32)
     return np.concatenate([np.asarray(r) for r in pending], 1)[:, :n]
@@ -402,10 +551,11 @@ def bounds(geom: Geometry3D, raw, pos, half_widths, alpha) -> np.ndarray:
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     _check_limit(geom, pos, half_widths)
     hw, kappa, scalars = _cell_args(geom, half_widths, alpha, len(pos))
+    scalars.pop("e_h")
     raw = np.asarray(raw, np.float64)
     m = kappa.astype(np.float64) * geom.radius
     terms = []
-    for obj, out, inn in (raw[0:3], raw[3:6]):
-        terms += [obj, obj - m, obj + m, out, out - m, inn + m]
+    for obj, out, inn in (raw[0:3], raw[3:6]):     # e_h taken off every out term: the skeleton rows' share
+        terms += [obj, obj - m, obj + m, out, out - m - geom.hand_error, inn + m]
     return np.asarray(_bounds(jnp.asarray(np.stack(terms), jnp.float32), jnp.asarray(pos, jnp.float32),
                               jnp.asarray(hw), **scalars))
