@@ -246,26 +246,31 @@ def verification_section(entry: dict) -> list[str]:
     (geometric verdict × physical outcome), the outcome per test type, both agreements and the
     reason of every disagreement (docs/physics.md)."""
     conf = entry["confusion"]
-    statuses = ("held", "displaced", "escaped", "unstable")
+    from .sim.protocol import STATUSES as statuses
     lines = ["## Physics verification", "",
              f"{conf['candidates']} configurations (candidates and negative controls) × every test and "
              f"direction: {entry['environments']} simulations with the `{entry['backend']}` backend"
              f"{' (chosen by `verify.backend: auto`)' if entry.get('backend_requested') == 'auto' else ''} in "
              f"{entry['seconds']:.1f} s. Per simulation: *escaped* = the object's origin left the hand's "
              f"region; *held* = not escaped and, once the load stopped, its pose came back within the hold "
-             f"tolerance; *displaced* = neither (still in the cage, not back in place); *unstable* = the "
-             f"simulation blew up. A configuration's outcome is its worst over all tests and directions "
-             f"(escaped, then unstable, then displaced).", "",
+             f"tolerance; *squeezed* = not escaped, not back within the tolerance, but the soft parts still "
+             f"press it once the load stopped (a soft contact at least `squeeze_depth` deep, column "
+             f"`soft_depth`); *displaced* = none of these (still in the cage, neither back in place nor "
+             f"pressed); *unstable* = the simulation blew up. A configuration's outcome is its worst over all "
+             f"tests and directions (escaped, then unstable, then displaced, then squeezed).", "",
              "| geometric verdict | " + " | ".join(statuses) + " |", "|---|" + "---|" * len(statuses)]
     for verdict, row in conf["table"].items():
         lines.append(f"| {verdict} | " + " | ".join(str(row.get(s, 0)) for s in statuses) + " |")
     lines += ["", "| test | simulations | " + " | ".join(statuses) + " |", "|---|---|" + "---|" * len(statuses)]
     for test, t in conf["per_test"].items():
         lines.append(f"| {test} | {t['environments']} | " + " | ".join(str(t.get(s, 0)) for s in statuses) + " |")
+    squeezed = (f" and {conf['grasp_squeezed']} squeezed (in the cage, still pressed by the soft parts)"
+                if "grasp_squeezed" in conf else "")
     lines += ["", f"Agreement, like with like: caged (`grasp` or `cage_only`) ⇔ not escaped: "
-              f"**{_pct(conf.get('cage_agreement'))}**; `grasp` ⇔ held: **{_pct(conf.get('grasp_agreement'))}** "
+              f"**{_pct(conf.get('cage_agreement'))}**; `grasp` ⇔ held or squeezed (caged, and the soft parts "
+              f"deformed at every pose of the cage): **{_pct(conf.get('grasp_agreement'))}** "
               f"(of {conf.get('decided', conf['candidates'])} configurations with a decided verdict). "
-              f"{conf['grasp_held']} of {conf['grasp_total']} certified grasps held; "
+              f"{conf['grasp_held']} of {conf['grasp_total']} certified grasps held{squeezed}; "
               f"{conf.get('caged_escaped', 0)} of {conf.get('caged_total', 0)} caged configurations escaped; "
               f"{conf.get('not_caged_escaped', 0)} of {conf.get('not_caged_total', 0)} `not_caged` controls "
               f"escaped. Every outcome is in `{entry['csv']}`.", ""]

@@ -3,8 +3,9 @@ dimensions on classic MuJoCo (the reference) and MJX, the same rows and agreemen
 
 Fig. 15's ball in the four-finger U gripper (a certified grasp) is held under gravity along every axis and
 under a push along ±x, ±y; it never escapes. Along z the cage has play (7 mm from the ball to the palm,
-only the vertical rods' foam beside it, which acts sideways): a 10x push along ±z leaves it off its pose
-after the load-free recovery (``displaced``, never ``escaped``); docs/physics.md. Opened to 96 mm (not
+only the vertical rods' foam beside it, which acts sideways): a 10x push along ±z, a free direction of
+the cage, leaves it off its pose after the load-free recovery but still pressed by that foam
+(``squeezed``, never ``escaped``); docs/physics.md. Opened to 96 mm (not
 caged) it falls out along −z."""
 
 from __future__ import annotations
@@ -39,15 +40,18 @@ def test_fig15_sphere_grasp_in_classic_mujoco():
     assert all(r["status"] == "held" for r in _by(rows, "drop")), _by(rows, "drop")
     push = _by(rows, "push")
     assert [r["status"] for r in push[:4]] == ["held"] * 4, push
-    # ±z: the play between the palm and the prongs (no restoring force along the vertical rods)
-    assert all(r["status"] == "displaced" and r["final_displacement"] > r["hold_distance"] for r in push[4:]), push[4:]
+    # ±z, a free direction of the cage (the play between the palm and the prongs, no restoring force
+    # along the vertical rods): not back in place, but the rods' foam still presses it sideways
+    assert all(r["status"] == "squeezed" and r["final_displacement"] > r["hold_distance"] for r in push[4:]), push[4:]
+    assert all(r["soft_depth"] >= r["squeeze_depth"] for r in push[4:]), push[4:]
     assert all(r["max_rotation"] == 0.0 for r in rows)          # a ball: rotations are symmetries
     assert rows[0]["hold_distance"] == pytest.approx(0.003, rel=1e-4)   # the 3 mm foam
+    assert rows[0]["squeeze_depth"] == pytest.approx(0.0003, rel=1e-4)  # 10 % of it
+    # the closed hand presses the ball after every test, held or not: more than 1 mm of the 3 mm foam
+    assert all(r["soft_depth"] > 0.001 for r in rows), rows
     conf = confusion(["grasp"], rows)
-    assert conf["cage_agreement"] == 1.0 and conf["grasp_agreement"] == 0.0
-    grasp = [d for d in conf["disagreements"] if d["claim"] == "grasp"]
-    assert len(conf["disagreements"]) == 1 and grasp[0]["outcome"] == "displaced"
-    assert grasp[0]["environments"] == sum(r["status"] != "held" for r in rows)
+    assert conf["cage_agreement"] == 1.0 and conf["grasp_agreement"] == 1.0 and not conf["disagreements"]
+    assert conf["outcome_per_candidate"] == ["squeezed"] and conf["grasp_squeezed"] == 1
 
 
 def test_fig15_opened_is_not_caged_and_falls_out():

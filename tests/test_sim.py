@@ -30,6 +30,9 @@ def test_parse_verify_defaults_and_errors():
     assert spec.backend == "auto" and spec.directions == 8 and spec.push_factor == 10.0
     assert spec.hold_distance is None and spec.hold_angle is None     # from the scene
     assert parse_verify({"backend": "mjx"}).backend == "mjx" and parse_verify({"hold_distance": None}).hold_distance is None
+    assert spec.squeeze_depth is None and spec.squeeze_fraction == 0.1
+    s = parse_verify({"squeeze_depth": 0.0005, "squeeze_fraction": 0.2})
+    assert s.squeeze_depth == 0.0005 and s.squeeze_fraction == 0.2 and parse_verify({"squeeze_depth": None}).squeeze_depth is None
     assert spec.shake_amplitude == 0.02 and spec.shake_frequency == 3.0 and spec.shake_directions == 3
     s = parse_verify({"hold_tolerance": [0.005, 10], "backend": "mujoco", "tests": ["drop"]})
     assert s.hold_distance == 0.005 and math.isclose(s.hold_angle, math.radians(10)) and s.tests == ("drop",)
@@ -43,7 +46,8 @@ def test_parse_verify_defaults_and_errors():
     for raw, key in [({"bogus": 1}, "verify.bogus"), ({"max_geom_pairs": -1}, "verify.max_geom_pairs"), ({"backend": "ode"}, "verify.backend"),
                      ({"tests": ["drop", "wiggle"]}, "verify.tests"), ({"dt": -1}, "verify.dt"),
                      ({"chunk_size": 512}, "verify.chunk_size"), ({"directions": 0}, "verify.directions"),
-                     ({"hold_tolerance": [0.01]}, "verify.hold_tolerance"), ({"open_factor": 0.5}, "verify.open_factor")]:
+                     ({"hold_tolerance": [0.01]}, "verify.hold_tolerance"), ({"open_factor": 0.5}, "verify.open_factor"),
+                     ({"squeeze_depth": 0}, "verify.squeeze_depth"), ({"squeeze_fraction": -0.1}, "verify.squeeze_fraction")]:
         with pytest.raises(ParamError) as e:
             parse_verify(raw)
         assert e.value.key == key
@@ -114,8 +118,9 @@ def test_mjx_defaults_agree_with_classic_on_a_three_box_object():
     rows_c = verify([scene], spec.replace(backend="mujoco"))
     rows_j = verify([scene], spec)
     # classic: no escape, at most 7.5 mm of travel (the pads only touch the H at 53 mm: under gravity
-    # it settles 7.5 mm down onto the tips, and nothing pushes it back: displaced beyond the 6 mm pads)
-    assert all(r["status"] in ("held", "displaced") and r["max_displacement"] < 0.01 for r in rows_c), rows_c
+    # it settles 7.5 mm down onto the tips, and nothing pushes it back: beyond the 6 mm pads, displaced
+    # or, where the pads still press it there, squeezed)
+    assert all(r["status"] in ("held", "squeezed", "displaced") and r["max_displacement"] < 0.01 for r in rows_c), rows_c
     assert [r["status"] for r in rows_j] == [r["status"] for r in rows_c], rows_j
     assert max(r["max_displacement"] for r in rows_j) < 0.01
 
@@ -147,7 +152,9 @@ def test_grasp_candidate_holds():
     assert max(r["max_displacement"] for r in rows) < 0.006 and max(r["final_displacement"] for r in rows) < 0.004
     c = confusion(["grasp"], rows)
     assert c["agreement"] == c["grasp_agreement"] == c["cage_agreement"] == 1.0 and not c["disagreements"]
-    assert c["table"] == {"grasp": {"held": 1, "displaced": 0, "escaped": 0, "unstable": 0}}
+    assert c["table"] == {"grasp": {"held": 1, "squeezed": 0, "displaced": 0, "escaped": 0, "unstable": 0}}
+    # the closed pads press the cross about 3 mm deep (half the 6 mm foam) after every test
+    assert all(r["soft_depth"] > 0.002 and r["squeeze_depth"] == pytest.approx(0.1 * 0.006) for r in rows), rows
     rows = verify([fig4(width=0.056)], VerifySpec(backend="mujoco", tests=("push",)))
     assert not all(r["passed"] for r in rows)           # too wide: no grip, the push carries it off
     assert any(r["status"] == "escaped" for r in rows)
@@ -293,41 +300,94 @@ def test_explosion_before_escape_is_unstable_after_escape_is_escaped():
 
 
 def _row(c, status, test="drop", **kw):
-    r = {"candidate": c, "test": test, "direction": 0, "direction_angle": 0.0, "passed": status == "held",
+    r = {"candidate": c, "test": test, "direction": 0, "direction_angle": 0.0,
+         "passed": status in protocol.GRASP_STATUSES,
          "status": status, "max_displacement": 0.002, "max_rotation": 0.01, "final_displacement": 0.001,
          "final_rotation": 0.0, "exceed_time": float("nan"), "escape_time": float("nan"),
-         "hold_distance": 0.006, "hold_angle": 0.29}
+         "hold_distance": 0.006, "hold_angle": 0.29, "soft_depth": 0.003, "squeeze_depth": 0.0006}
     return {**r, **kw}
 
 
 def test_confusion_table():
-    """Like with like: caged (grasp, cage_only) against not escaped, grasp against held; each broken
-    claim listed with the simulation that breaks it."""
+    """Like with like: caged (grasp, cage_only) against not escaped, grasp against held or squeezed;
+    each broken claim listed with the simulation that breaks it."""
     rows = [_row(0, "held"), _row(0, "held", "push"),
             _row(1, "escaped", escape_time=0.31, max_displacement=0.5),
             _row(2, "displaced", "push", exceed_time=0.2, max_displacement=0.02, final_displacement=0.015), _row(2, "held"),
             _row(3, "held"),
             _row(4, "displaced", exceed_time=0.1, final_displacement=0.01),
-            _row(5, "escaped", escape_time=0.4)]
-    verdicts = ["grasp", "not_caged", "grasp", "cage_only", "not_caged", "grasp"]
-    c = confusion(verdicts, rows, [f"w{i}" for i in range(6)])
-    assert c["outcome_per_candidate"] == ["held", "escaped", "displaced", "held", "displaced", "escaped"]
-    assert c["table"]["grasp"] == {"held": 1, "displaced": 1, "escaped": 1, "unstable": 0}
-    assert c["table"]["not_caged"] == {"held": 0, "displaced": 1, "escaped": 1, "unstable": 0}
-    # caged <=> not escaped: 0 yes, 1 yes, 2 yes, 3 yes, 4 no (not caged, stayed), 5 no (grasp escaped)
-    assert math.isclose(c["cage_agreement"], 4 / 6)
-    # grasp <=> held: 0 yes, 1 yes, 2 no, 3 no (cage_only held), 4 yes, 5 no
-    assert math.isclose(c["grasp_agreement"], 3 / 6) and c["agreement"] == c["grasp_agreement"]
+            _row(5, "escaped", escape_time=0.4),
+            _row(6, "squeezed", "push", exceed_time=0.3, final_displacement=0.02, soft_depth=0.002), _row(6, "held"),
+            _row(7, "squeezed", exceed_time=0.3, final_displacement=0.02, soft_depth=0.002),
+            _row(7, "displaced", "push", exceed_time=0.2, final_displacement=0.02, soft_depth=0.0001)]
+    verdicts = ["grasp", "not_caged", "grasp", "cage_only", "not_caged", "grasp", "grasp", "cage_only"]
+    c = confusion(verdicts, rows, [f"w{i}" for i in range(8)])
+    assert c["outcome_per_candidate"] == ["held", "escaped", "displaced", "held", "displaced", "escaped",
+                                          "squeezed", "displaced"]
+    assert c["table"]["grasp"] == {"held": 1, "squeezed": 1, "displaced": 1, "escaped": 1, "unstable": 0}
+    assert c["table"]["not_caged"] == {"held": 0, "squeezed": 0, "displaced": 1, "escaped": 1, "unstable": 0}
+    # caged <=> not escaped: 0 yes, 1 yes, 2 yes, 3 yes, 4 no (not caged, stayed), 5 no (grasp escaped), 6, 7 yes
+    assert math.isclose(c["cage_agreement"], 6 / 8)
+    # grasp <=> held or squeezed: 0 yes, 1 yes, 2 no, 3 no (cage_only held), 4 yes, 5 no, 6 yes (squeezed),
+    # 7 yes (cage_only: squeezed in one test but displaced in another, the worst)
+    assert math.isclose(c["grasp_agreement"], 5 / 8) and c["agreement"] == c["grasp_agreement"]
+    assert (c["held"], c["squeezed"], c["passed"]) == (2, 1, 3)
+    assert (c["grasp_held"], c["grasp_squeezed"], c["grasp_passed"], c["grasp_total"]) == (1, 1, 2, 4)
     dis = {(d["candidate"], d["claim"]): d for d in c["disagreements"]}
     assert set(dis) == {(2, "grasp"), (3, "grasp"), (4, "cage"), (5, "cage"), (5, "grasp")}
     assert dis[(2, "grasp")]["label"] == "w2" and "push 0°: displaced" in dis[(2, "grasp")]["reason"]
     assert "0.20 s" in dis[(2, "grasp")]["reason"] and "15.0 mm" in dis[(2, "grasp")]["reason"]
+    assert dis[(2, "grasp")]["expected"] == "held or squeezed"
+    assert dis[(3, "grasp")]["expected"] == "neither held nor squeezed"
     assert "escaped at 0.40 s" in dis[(5, "cage")]["reason"] and dis[(5, "cage")]["expected"] == "not escaped"
     assert dis[(4, "cage")]["expected"] == "escaped"
-    assert c["caged_escaped"] == 1 and c["caged_total"] == 4
+    assert c["caged_escaped"] == 1 and c["caged_total"] == 6
     assert c["not_caged_escaped"] == 1 and c["not_caged_total"] == 2
     import json
     json.dumps(c)
+
+
+def test_squeezed_is_still_pressed_by_the_soft_parts_after_the_recovery():
+    """The classification on recorded data: after the recovery an object back within the hold
+    tolerance is ``held`` however deep the soft parts press it; one beyond it is ``squeezed`` where
+    its deepest soft contact is at least ``squeeze_depth`` deep, ``displaced`` below that or where no
+    depth was measured (NaN: never a squeeze). The state after the recovery is the last in-test
+    ``qpos`` (``final_qpos``), not a later one; a candidate's outcome is its worst environment's."""
+    _, info = build_model(fig4(), VerifySpec())
+    spec = VerifySpec()
+    env, _ = protocol.environments([info], ("drop",), spec)
+    layout = {k: info[k] for k in ("qpos_object", "qpos_anchor", "qvel_object")}
+    n = len(env["model"])
+    thr = env["squeeze_depth"][0]
+    assert thr == pytest.approx(spec.squeeze_fraction * 0.006) and np.all(env["squeeze_depth"] == thr)
+    oy = info["qpos_object"][1]
+    stats = protocol.initial_stats(n, np, nq=len(info["qpos0"]))
+    q = np.tile(info["qpos0"], (n, 1))
+    v = np.zeros_like(q)
+    t0 = env["t0"][0]
+    stats = protocol.update(stats, np.full(n, t0 + 0.01), q, v, env, layout, spec, np)
+    q1 = q.copy()
+    q1[1:5, oy] += 0.02                                  # envs 1-4: 20 mm off, beyond the 6 mm tolerance
+    t_end = np.full(n, env["t_end"][0])
+    stats = protocol.update(stats, t_end, q1, v, env, layout, spec, np)
+    np.testing.assert_array_equal(stats["final_qpos"], q1)
+    later = protocol.update(stats, t_end + 0.1, q, v, env, layout, spec, np)    # past the end: ignored
+    np.testing.assert_array_equal(later["final_qpos"], q1)
+    depth = np.zeros(n)
+    depth[[0, 1, 2, 3, 4]] = [3 * thr, thr, 2 * thr, 0.5 * thr, np.nan]
+    out = protocol.outcome(later, spec, env, depth)
+    assert [o["status"] for o in out[:5]] == ["held", "squeezed", "squeezed", "displaced", "displaced"], out
+    assert [o["passed"] for o in out[:5]] == [True, True, True, False, False]
+    assert out[1]["soft_depth"] == pytest.approx(thr) and out[1]["squeeze_depth"] == pytest.approx(thr)
+    assert math.isnan(out[4]["soft_depth"])
+    # without a measured depth (the default) nothing is squeezed: the old three outcomes
+    assert [o["status"] for o in protocol.outcome(later, spec, env)[:3]] == ["held", "displaced", "displaced"]
+    # spec: an absolute depth overrides the fraction; no soft parts, nothing can squeeze
+    assert spec.replace(squeeze_depth=0.001).squeeze_threshold(0.006) == 0.001
+    assert spec.squeeze_threshold(0.0) == math.inf
+    assert protocol.worst_status(["held", "squeezed"]) == "squeezed"
+    assert protocol.worst_status(["squeezed", "displaced", "held"]) == "displaced"
+    assert protocol.worst_status([]) == "unstable"
 
 
 SHARD_CHILD = r"""

@@ -21,9 +21,10 @@ def test_certified_points_show_the_unknown_band_and_claim_nothing_between_points
 
 def _row(c, status, **kw):
     r = {"candidate": c, "test": "push", "direction": 0, "direction_angle": 1.5707963267948966,
-         "passed": status == "held", "status": status, "max_displacement": 0.004, "max_rotation": 0.0,
+         "passed": status in ("held", "squeezed"), "status": status, "max_displacement": 0.004, "max_rotation": 0.0,
          "final_displacement": 0.001, "final_rotation": 0.0, "exceed_time": float("nan"),
-         "escape_time": float("nan"), "hold_distance": 0.006, "hold_angle": 0.29}
+         "escape_time": float("nan"), "hold_distance": 0.006, "hold_angle": 0.29, "soft_depth": 0.0001,
+         "squeeze_depth": 0.0006}
     return {**r, **kw}
 
 
@@ -35,11 +36,13 @@ def test_verification_section_reports_both_agreements_and_each_disagreement():
              "plot": "verification.png"}
     text = "\n".join(report.verification_section(entry))
     assert "caged (`grasp` or `cage_only`) ⇔ not escaped: **67%**" in text
-    assert "`grasp` ⇔ held: **33%**" in text
-    assert "| grasp | 1 | 1 | 0 | 0 |" in text and "| not_caged | 1 | 0 | 0 | 0 |" in text
+    assert "`grasp` ⇔ held or squeezed" in text and "**33%**" in text
+    assert "| grasp | 1 | 0 | 1 | 0 | 0 |" in text and "| not_caged | 1 | 0 | 0 | 0 | 0 |" in text
+    assert "| geometric verdict | held | squeezed | displaced | escaped | unstable |" in text
     lines = [ln for ln in text.splitlines() if ln.startswith("| width=")]
     assert len(lines) == 3, lines
     assert any("width=0.046" in ln and "push 90°: displaced, beyond the tolerance from 0.42 s" in ln
-               and "21.0 mm" in ln and "12.0 mm" in ln for ln in lines), lines
+               and "21.0 mm" in ln and "12.0 mm" in ln and "pressed 0.10 mm deep" in ln
+               and "squeezed from 0.60 mm" in ln for ln in lines), lines
     assert sum("width=0.056" in ln for ln in lines) == 2                  # broke both claims
     assert "0 of 1 `not_caged` controls escaped" in text

@@ -75,6 +75,49 @@ def chunk_size_for(total: int, spec: VerifySpec) -> int:
     return int(min(spec.chunk_size, max(8, -(-total // 8) * 8)))
 
 
+def soft_press_depth(mj_models: list, infos: list[dict], env: dict, final_qpos, spec: VerifySpec) -> np.ndarray:
+    """``[B]`` how deep (m) the soft parts still press the object in the state after the recovery:
+    the largest penetration ``-dist`` of a contact between a soft geom (``info["soft_geoms"]``) and an
+    object geom (``info["object_geoms"]``), 0 where none touches, NaN for a non-finite state (and
+    for every environment of a model without soft geoms, 0). ``final_qpos[B, nq]`` is the
+    protocol's ``final_qpos`` (:func:`cagejax.sim.protocol.initial_stats`); in 3D the mocap base is
+    put at its pose then (:func:`cagejax.sim.protocol.hand_pose_3d` at ``t_end``: at rest during the
+    recovery). Positions only, so the same classic-MuJoCo collision measures both backends' states; a
+    soft contact's normal force is ``k`` times its penetration (the linear foam model, docs/physics.md)."""
+    import mujoco
+    qpos = np.asarray(final_qpos, np.float64)
+    n = len(qpos)
+    out = np.zeros(n)
+    dim = _dimension(infos)
+    if dim == 3:
+        hpos, hquat = protocol.hand_pose_3d(np.asarray(env["t_end"], np.float64), env, spec, np)
+    cache: dict = {}
+    for j in range(n):
+        k = int(env["model"][j])
+        m = mj_models[k]
+        if k not in cache:
+            def ids(names):
+                return {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in names}
+            cache[k] = (mujoco.MjData(m), ids(infos[k]["soft_geoms"]), ids(infos[k]["object_geoms"]))
+        d, soft, obj = cache[k]
+        if not soft:
+            continue
+        if not np.all(np.isfinite(qpos[j])):
+            out[j] = np.nan
+            continue
+        d.qpos[:] = qpos[j]
+        if dim == 3:
+            d.mocap_pos[0], d.mocap_quat[0] = hpos[j], hquat[j]
+        mujoco.mj_fwdPosition(m, d)
+        deepest = 0.0
+        for c in d.contact[:d.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if (g1 in soft and g2 in obj) or (g2 in soft and g1 in obj):
+                deepest = max(deepest, -float(c.dist))
+        out[j] = deepest
+    return out
+
+
 # ----------------------------------------------------------------------------------------------- MJX
 def mjx_unsupported_pairs(m) -> list[tuple[str, str, str, str]]:
     """Geom pairs of MjModel ``m`` that can touch (contype / conaffinity) but have no MJX collision
@@ -236,7 +279,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
         var = [s[env["model"][idx]] for s in stacked]
         qpos0 = jnp.asarray(env["qpos0"][idx], d0.qpos.dtype)
         d = jax.vmap(lambda q: d0.replace(qpos=q))(qpos0)
-        stats = protocol.initial_stats(len(idx), jnp, jnp.float32, dim)
+        stats = protocol.initial_stats(len(idx), jnp, jnp.float32, dim, nq=mj_models[0].nq)
         layout_sh = _sharding(len(idx))
         var, d, e, stats = _shard((var, d, e, stats), len(idx), layout_sh)
         shared = list(leaves[0])
@@ -248,7 +291,9 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
         for _ in range(n_blocks):
             d, stats = fn(shared, var, d, e, stats)
         stats = jax.device_get(stats)
-        rows = protocol.outcome(stats, spec, {k: v[idx] for k, v in env.items()})
+        e_host = {k: v[idx] for k, v in env.items()}
+        depth = soft_press_depth(mj_models, infos, e_host, stats["final_qpos"], spec)
+        rows = protocol.outcome(stats, spec, e_host, depth)
         for j, i in enumerate(real):
             out[i] = rows[j]
         done += len(real)
@@ -309,11 +354,12 @@ def run_mujoco(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
                     control[:, i, mocap:mocap + 3] = inp["mocap_pos"]
                     control[:, i, mocap + 3 * nmocap:mocap + 3 * nmocap + 4] = inp["mocap_quat"]
             state, _ = runner.rollout(models, datas, init, control, control_spec=ctrl_spec)
-            stats = protocol.initial_stats(len(idx), np, None, dim)
+            stats = protocol.initial_stats(len(idx), np, None, dim, nq=nq)
             for i in range(n_steps):
                 s = state[:, i]
                 stats = protocol.update(stats, s[:, 0], s[:, 1:1 + nq], s[:, 1 + nq:1 + nq + nv], e, layout, spec, np)
-            rows = protocol.outcome(stats, spec, e)
+            depth = soft_press_depth(mj_models, infos, e, stats["final_qpos"], spec)
+            rows = protocol.outcome(stats, spec, e, depth)
             for j, i in enumerate(real):
                 out[i] = rows[j]
             done += len(real)

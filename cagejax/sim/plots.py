@@ -1,15 +1,16 @@
 """Figures of a verification (matplotlib; no I/O: callers save them).
 
-Colours are the Okabe–Ito colour-blind-safe palette: held = bluish green, displaced = yellow,
-escaped = vermillion, unstable = black."""
+Colours are the Okabe–Ito colour-blind-safe palette: held = bluish green, squeezed = blue (the other
+pass: still pressed by the soft parts), displaced = yellow, escaped = vermillion, unstable = black."""
 
 from __future__ import annotations
 
 
 import numpy as np
 
-STATUS_COLOURS = {"held": "#009E73", "displaced": "#F0E442", "escaped": "#D55E00", "unstable": "#000000"}
-_DARK = ("escaped", "unstable")           # statuses whose cells get white text
+STATUS_COLOURS = {"held": "#009E73", "squeezed": "#0072B2", "displaced": "#F0E442", "escaped": "#D55E00",
+                  "unstable": "#000000"}
+_DARK = ("squeezed", "escaped", "unstable")           # statuses whose cells get white text
 
 
 def outcomes(rows: list[dict], labels: list[str] | None = None, title: str | None = None):

@@ -145,7 +145,8 @@ def environments(infos: list[dict], tests: tuple[str, ...], spec: VerifySpec) ->
     if len(dims) != 1:
         raise ValueError("environments of one verification must share the dimension")
     dim = dims.pop()
-    keys = ["model", "qpos0", "load", "shake", "t0", "t_load_end", "t_end", "hold_distance", "hold_angle"]
+    keys = ["model", "qpos0", "load", "shake", "t0", "t_load_end", "t_end", "hold_distance", "hold_angle",
+            "squeeze_depth"]
     keys += ["transport"] if dim == 2 else ["move", "move_pos", "move_rot"]
     rows, p = [], {k: [] for k in keys}
     t0 = spec.close_time + spec.settle_time
@@ -184,6 +185,7 @@ def environments(infos: list[dict], tests: tuple[str, ...], spec: VerifySpec) ->
                 tol_distance, tol_angle = spec.hold_tolerance(info["soft_thickness"], info["circumradius"])
                 p["hold_distance"].append(tol_distance)
                 p["hold_angle"].append(tol_angle)
+                p["squeeze_depth"].append(spec.squeeze_threshold(info["soft_thickness"]))
                 if dim == 2:
                     ang = float(test_directions(test, spec)[k])
                     rows.append({"candidate": c, "test": test,
@@ -313,18 +315,37 @@ def inputs(t, env: dict, spec: VerifySpec, xp) -> dict:
     return {"ctrl": ctrl, "force": force}
 
 
-STATUSES = ("held", "displaced", "escaped", "unstable")
+#: an environment's outcomes, best first (see :class:`~cagejax.sim.spec.VerifySpec`)
+STATUSES = ("held", "squeezed", "displaced", "escaped", "unstable")
+#: the order in which a candidate's outcome is its worst environment's (:func:`worst_status`)
+WORST_FIRST = ("escaped", "unstable", "displaced", "squeezed", "held")
+#: the outcomes that are the physical counterpart of a geometric ``grasp`` (caged, and the soft
+#: parts deformed at every pose of the cage): back in place, or still pressed by the soft parts
+GRASP_STATUSES = ("held", "squeezed")
 
 
-def initial_stats(n: int, xp, dtype=None, dimension: int = 2) -> dict:
+def worst_status(statuses) -> str:
+    """The worst of ``statuses`` in the order :data:`WORST_FIRST`; ``unstable`` when there are none
+    (nothing was measured)."""
+    seen = set(statuses)
+    return next((k for k in WORST_FIRST if k in seen), "unstable")
+
+
+def initial_stats(n: int, xp, dtype=None, dimension: int = 2, nq: int | None = None) -> dict:
     """The running outcome of ``n`` environments before the first step (see :func:`update`);
-    ``ref_pos`` / ``ref_rot`` hold the reference pose (2D: x, y and θ; 3D: x, y, z and a quaternion)."""
+    ``ref_pos`` / ``ref_rot`` hold the reference pose (2D: x, y and θ; 3D: x, y, z and a quaternion).
+    With ``nq`` (the model's qpos size) the state after the recovery is kept too (``final_qpos``), from
+    which the backends measure how deep the soft parts still press the object
+    (:func:`cagejax.sim.backends.soft_press_depth`)."""
     f = (lambda v, *s: xp.full((n, *s), v)) if dtype is None else (lambda v, *s: xp.full((n, *s), v, dtype))
-    return {"has_ref": f(0.0), "ref_pos": f(0.0, dimension), "ref_rot": f(0.0, 1 if dimension == 2 else 4),
-            "max_displacement": f(0.0),
-            "max_rotation": f(0.0), "final_displacement": f(0.0), "final_rotation": f(0.0),
-            "exceed_time": f(np.nan), "escape_time": f(np.nan), "unstable": f(0.0), "unstable_time": f(np.nan),
-            "outside": f(0.0), "last_t": f(-1.0)}
+    stats = {"has_ref": f(0.0), "ref_pos": f(0.0, dimension), "ref_rot": f(0.0, 1 if dimension == 2 else 4),
+             "max_displacement": f(0.0),
+             "max_rotation": f(0.0), "final_displacement": f(0.0), "final_rotation": f(0.0),
+             "exceed_time": f(np.nan), "escape_time": f(np.nan), "unstable": f(0.0), "unstable_time": f(np.nan),
+             "outside": f(0.0), "last_t": f(-1.0)}
+    if nq is not None:
+        stats["final_qpos"] = f(np.nan, int(nq))
+    return stats
 
 
 def hand_frame(anchor_pos, anchor_closed, xp):
@@ -385,7 +406,8 @@ def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec
     hold tolerance (``exceed_time``) and outside the hand's region (``escape_time``, s after the test
     started), and an explosion before any escape: NaN, an object faster than ``spec.unstable_speed``,
     or time not increasing from one step to the next (classic MuJoCo's reset of a blown-up state puts
-    time back to 0)."""
+    time back to 0). Where ``stats`` has ``final_qpos`` (:func:`initial_stats` with ``nq``) it is the
+    last in-test ``qpos``, the state after the recovery."""
     dim = dimension_of(env)
     p, r = pose_in_hand(t, qpos, env, layout, spec, xp)
     tau = t - env["t0"]
@@ -415,7 +437,10 @@ def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec
     flag = bad & (live | (reset & (stats["last_t"] <= env["t_end"] + 0.5 * spec.dt)))
     big = xp.where(finite, 0.0, np.inf)                    # NaN states count as unbounded motion
     d_now, r_now = xp.where(finite, disp, 0.0) + big, xp.where(finite, rot, 0.0) + big
-    return {
+    extra = {}
+    if "final_qpos" in stats:                              # the state at the end of the recovery
+        extra["final_qpos"] = xp.where(in_test[:, None], qpos.astype(stats["final_qpos"].dtype), stats["final_qpos"])
+    return {**extra,
         "has_ref": has_ref, "ref_pos": ref_p, "ref_rot": ref_r,
         "max_displacement": xp.where(in_test, xp.maximum(stats["max_displacement"], d_now), stats["max_displacement"]),
         "max_rotation": xp.where(in_test, xp.maximum(stats["max_rotation"], r_now), stats["max_rotation"]),
@@ -431,21 +456,27 @@ def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec
 
 
 OUTCOME_KEYS = ("passed", "status", "max_displacement", "max_rotation", "final_displacement", "final_rotation",
-                "exceed_time", "escape_time", "hold_distance", "hold_angle")
+                "exceed_time", "escape_time", "hold_distance", "hold_angle", "soft_depth", "squeeze_depth")
 
 
-def outcome(stats: dict, spec: VerifySpec, env: dict) -> list[dict]:
-    """Host-side rows of finished environments: ``passed`` (status is ``held``), ``status`` (one of
+def outcome(stats: dict, spec: VerifySpec, env: dict, soft_depth=None) -> list[dict]:
+    """Host-side rows of finished environments: ``passed`` (status ``held`` or ``squeezed``, the
+    physical counterpart of a geometric grasp, :data:`GRASP_STATUSES`), ``status`` (one of
     :data:`STATUSES`, see :class:`VerifySpec`), ``max_displacement`` (m) / ``max_rotation`` (rad)
     during the test and its recovery, ``final_displacement`` / ``final_rotation`` after the recovery,
     ``exceed_time`` (s after the test started: first beyond the hold tolerance; NaN if never),
     ``escape_time`` (first outside the hand's region; NaN if never), ``hold_distance`` /
-    ``hold_angle`` (the tolerance applied, from ``env``). An explosion is
-    ``unstable`` if it happened while the object's origin was still inside the region, ``escaped``
-    if it had already left it."""
+    ``hold_angle`` (the tolerance applied, from ``env``), ``soft_depth`` (m: how deep the soft parts
+    still press the object after the recovery, the deepest soft–object contact; ``soft_depth[B]``
+    from the backend, NaN where not measured) and ``squeeze_depth`` (m, the threshold applied, from
+    ``env``). An explosion is ``unstable`` if it happened while the object's origin was still inside
+    the region, ``escaped`` if it had already left it. Not back within the tolerance is ``squeezed``
+    when ``soft_depth >= squeeze_depth`` (the soft parts still press it), else ``displaced``."""
     s = {k: np.asarray(v, np.float64) for k, v in stats.items()}
     n = len(s["unstable"])
     tol_d, tol_a = np.asarray(env["hold_distance"], np.float64), np.asarray(env["hold_angle"], np.float64)
+    depth = np.full(n, np.nan) if soft_depth is None else np.asarray(soft_depth, np.float64)
+    squeeze = np.asarray(env["squeeze_depth"], np.float64) if "squeeze_depth" in env else np.full(n, np.inf)
     out = []
     for i in range(n):
         escaped = bool(s["outside"][i] > 0.5)
@@ -458,13 +489,16 @@ def outcome(stats: dict, spec: VerifySpec, env: dict) -> list[dict]:
             status = "escaped"
         elif s["has_ref"][i] > 0.5 and s["final_displacement"][i] < tol_d[i] and s["final_rotation"][i] < tol_a[i]:
             status = "held"
+        elif s["has_ref"][i] > 0.5 and depth[i] >= squeeze[i]:       # NaN (not measured) is never squeezed
+            status = "squeezed"
         else:
             status = "displaced"
-        out.append({"passed": status == "held", "status": status,
+        out.append({"passed": status in GRASP_STATUSES, "status": status,
                     "max_displacement": float(s["max_displacement"][i]), "max_rotation": float(s["max_rotation"][i]),
                     "final_displacement": float(s["final_displacement"][i]),
                     "final_rotation": float(s["final_rotation"][i]),
                     "exceed_time": float(s["exceed_time"][i]),
                     "escape_time": float(s["escape_time"][i]) if escaped else float("nan"),
-                    "hold_distance": float(tol_d[i]), "hold_angle": float(tol_a[i])})
+                    "hold_distance": float(tol_d[i]), "hold_angle": float(tol_a[i]),
+                    "soft_depth": float(depth[i]), "squeeze_depth": float(squeeze[i])})
     return out

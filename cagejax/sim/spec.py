@@ -63,9 +63,22 @@ class VerifySpec:
     - ``escaped``: its origin left the hand's region (the bounding box of the hand's parts) at some
       time of the test or the recovery: it is no longer caged.
     - ``held``: not escaped, and at the end of the recovery its pose is back within the hold
-      tolerance of the reference: the soft parts held the pose once the load stopped, which is what
-      a caging-based grasp promises.
-    - ``displaced``: neither: it stayed in the cage but the soft parts did not bring it back.
+      tolerance of the reference: the soft parts held the pose once the load stopped.
+    - ``squeezed``: not escaped, not back within the hold tolerance, but at the end of the recovery
+      (no load) a soft part still presses it: the deepest contact between a soft geom and the
+      object is at least ``squeeze_depth`` m deep (None = ``squeeze_fraction`` × the hand's soft
+      thickness, :meth:`squeeze_threshold`). A geometric ``grasp`` certifies that the object is
+      caged by the rigid parts and the soft parts are deformed at *every* pose of its cage, not that
+      the object returns to where it started: a cage may have a neutral direction along which the
+      foam is squeezed equally, and an object pushed along it stays where the push left it, still
+      pressed. ``held`` or ``squeezed`` is the physical side of that claim. The contact model is
+      linear (normal force ``k`` × penetration, ``k = pad_modulus · pad_area / t``), so the depth as
+      a fraction of the thickness is the foam's strain: the default 10 % is a pressure of
+      ``0.1 · pad_modulus`` (5 kPa, 0.6 N per face contact at the defaults), measured with
+      classic MuJoCo's collision on the final positions for both backends
+      (:func:`cagejax.sim.backends.soft_press_depth`; docs/physics.md gives the measured depths).
+    - ``displaced``: none of these: it stayed in the cage but the soft parts neither brought it
+      back nor press it.
     - ``unstable``: the simulation blew up before any escape (NaN, an object faster than
       ``unstable_speed`` m/s, or simulated time not increasing: classic MuJoCo resets the state to
       the model's default, and time to 0, when its accelerations blow up; MJX, which has no reset,
@@ -151,6 +164,8 @@ class VerifySpec:
     hold_distance: float | None = None
     hold_angle: float | None = None
     hold_size_fraction: float = 0.05
+    squeeze_depth: float | None = None
+    squeeze_fraction: float = 0.1
     unstable_speed: float = 20.0
     dt: float = 0.002
     backend: str = "auto"
@@ -189,6 +204,14 @@ class VerifySpec:
         ang = self.hold_angle if self.hold_angle is not None else min(math.pi, dist / float(circumradius))
         return float(dist), float(ang)
 
+    def squeeze_threshold(self, soft_thickness: float) -> float:
+        """Penetration (m) of a soft contact after the recovery from which the object counts as still
+        pressed (``squeezed``): ``squeeze_depth`` where given, else ``squeeze_fraction`` × the soft
+        parts' thickness ``soft_thickness`` (m); infinite without soft parts (nothing can squeeze)."""
+        if self.squeeze_depth is not None:
+            return float(self.squeeze_depth)
+        return self.squeeze_fraction * float(soft_thickness) if soft_thickness > 0 else math.inf
+
     def recovery(self, soft_time_constant: float) -> float:
         """Duration (s) of the recovery after a load, for soft parts of time constant
         ``soft_time_constant`` (s, c/k; 0 without soft parts)."""
@@ -202,6 +225,7 @@ class VerifySpec:
 
 _POSITIVE = {"gravity", "close_time", "drop_time", "push_factor", "push_time", "shake_amplitude",
              "shake_frequency", "shake_time", "transport_time", "move_segment_time", "hold_distance", "hold_angle", "hold_size_fraction",
+             "squeeze_depth", "squeeze_fraction",
              "unstable_speed",
              "dt", "softness", "impratio", "solver_tolerance", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
 _NONNEG = {"settle_time", "recovery_time", "recovery_periods", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
@@ -243,8 +267,8 @@ def parse_verify(raw: dict | None) -> VerifySpec:
     """A :class:`VerifySpec` from a config's ``verify:`` mapping (None or {} = the defaults).
 
     ``hold_tolerance: [metres, degrees]`` is accepted as a shorthand for ``hold_distance`` and
-    ``hold_angle`` (the angle in degrees there); ``hold_distance`` / ``hold_angle`` null = from the
-    scene (the default). Errors are ParamError with key ``verify.<name>``.
+    ``hold_angle`` (the angle in degrees there); ``hold_distance`` / ``hold_angle`` /
+    ``squeeze_depth`` null = from the scene (the default). Errors are ParamError with key ``verify.<name>``.
     """
     if raw is None:
         return VerifySpec()
@@ -261,7 +285,7 @@ def parse_verify(raw: dict | None) -> VerifySpec:
             out["hold_distance"], out["hold_angle"] = float(value[0]), math.radians(float(value[1]))
         elif name not in fields:
             raise ParamError(key, value, f"unknown key; allowed: {allowed}")
-        elif name in ("hold_distance", "hold_angle") and value is None:
+        elif name in ("hold_distance", "hold_angle", "squeeze_depth") and value is None:
             out[name] = None
         elif name == "tests":
             if value is None:

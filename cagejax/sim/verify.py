@@ -81,12 +81,13 @@ def verify(scenes: list, spec: VerifySpec = VerifySpec(), on_chunk: Callable | N
 
     ``candidate`` (index into ``scenes``), ``test``, ``direction`` (index), ``direction_angle`` (rad,
     hand frame; NaN in 3D), then the outcome of :func:`cagejax.sim.protocol.outcome`: ``passed`` (bool: status
-    ``held``), ``status`` (``held`` | ``displaced`` | ``escaped`` | ``unstable``, see
-    :class:`VerifySpec`), ``max_displacement`` (m) / ``max_rotation`` (rad) of the object relative to
-    the hand during the test and its recovery, ``final_displacement`` / ``final_rotation`` after the
-    recovery, ``exceed_time`` / ``escape_time`` (s after the test started: first beyond the hold
-    tolerance / outside the hand's region, NaN if never), ``hold_distance`` (m) / ``hold_angle``
-    (rad); 3D rows end with ``direction_vector`` (the unit vector of the load or shake, hand frame;
+    ``held`` or ``squeezed``), ``status`` (``held`` | ``squeezed`` | ``displaced`` | ``escaped`` |
+    ``unstable``, see :class:`VerifySpec`), ``max_displacement`` (m) / ``max_rotation`` (rad) of the
+    object relative to the hand during the test and its recovery, ``final_displacement`` /
+    ``final_rotation`` after the recovery, ``exceed_time`` / ``escape_time`` (s after the test
+    started: first beyond the hold tolerance / outside the hand's region, NaN if never),
+    ``hold_distance`` (m) / ``hold_angle`` (rad), ``soft_depth`` (m: the deepest soft–object contact
+    after the recovery) / ``squeeze_depth`` (m: the threshold of ``squeezed``); 3D rows end with ``direction_vector`` (the unit vector of the load or shake, hand frame;
     for ``move`` the direction of the path's first waypoint). Rotations of 3D objects are measured up
     to their symmetries (none for a ball). ``spec.backend`` ``auto`` is resolved by
     :func:`cagejax.sim.spec.resolve_backend`.
@@ -100,21 +101,20 @@ def verify(scenes: list, spec: VerifySpec = VerifySpec(), on_chunk: Callable | N
 
 
 def held_all(rows: list[dict], n: int) -> list[bool]:
-    """Per candidate ``0..n-1``: was it ``held`` in every test and direction?"""
-    return [o == "held" for o in candidate_outcomes(rows, n)]
+    """Per candidate ``0..n-1``: did it pass every test and direction (``held`` or ``squeezed``,
+    :data:`cagejax.sim.protocol.GRASP_STATUSES`)?"""
+    return [o in protocol.GRASP_STATUSES for o in candidate_outcomes(rows, n)]
 
 
 def candidate_outcomes(rows: list[dict], n: int) -> list[str]:
-    """Per candidate ``0..n-1`` the outcome over all its tests and directions: ``escaped`` if it
-    escaped in any, else ``unstable`` if any blew up, else ``displaced`` if displaced in any, else
+    """Per candidate ``0..n-1`` the outcome over all its tests and directions, the worst of them
+    (:func:`cagejax.sim.protocol.worst_status`): ``escaped`` if it escaped in any, else ``unstable``
+    if any blew up, else ``displaced`` if displaced in any, else ``squeezed`` if squeezed in any, else
     ``held`` (a candidate without rows is ``unstable``: nothing was measured)."""
-    seen: list[set] = [set() for _ in range(n)]
+    seen: list[list] = [[] for _ in range(n)]
     for r in rows:
-        seen[r["candidate"]].add(r["status"])
-    out = []
-    for s in seen:
-        out.append(next((k for k in ("escaped", "unstable", "displaced") if k in s), "held" if s else "unstable"))
-    return out
+        seen[r["candidate"]].append(r["status"])
+    return [protocol.worst_status(s) for s in seen]
 
 
 def _env_reason(r: dict) -> str:
@@ -127,8 +127,13 @@ def _env_reason(r: dict) -> str:
         return f"{where}: escaped at {r['escape_time']:.2f} s; {far}"
     if r["status"] == "unstable":
         return f"{where}: unstable (the simulation blew up); {far}"
+    press = r.get("soft_depth", math.nan)
+    pressed = (f"; soft parts pressed {press * 1e3:.2f} mm deep after it (squeezed from "
+               f"{r['squeeze_depth'] * 1e3:.2f} mm)") if math.isfinite(press) else ""
     if r["status"] == "displaced":
-        return f"{where}: displaced, beyond the tolerance from {r['exceed_time']:.2f} s; {far}"
+        return f"{where}: displaced, beyond the tolerance from {r['exceed_time']:.2f} s; {far}{pressed}"
+    if r["status"] == "squeezed":
+        return f"{where}: squeezed, beyond the tolerance from {r['exceed_time']:.2f} s; {far}{pressed}"
     return f"{where}: held; {far}"
 
 
@@ -140,9 +145,10 @@ def _worst(sub: list[dict], status: str | None) -> list[dict]:
 
 def _disagreement(c: int, verdict: str, outcome: str, sub: list[dict], label: str | None) -> list[dict]:
     """The disagreements of candidate ``c`` (one per claim it breaks: ``caged`` ⇔ not ``escaped``,
-    ``grasp`` ⇔ ``held``), each with its reason from the environments that decide it."""
+    ``grasp`` ⇔ ``held`` or ``squeezed``), each with its reason from the environments that decide it
+    (for a ``grasp``, those that failed; for another verdict, all, the farthest first)."""
     out = []
-    caged, held = verdict in CAGED, outcome == "held"
+    caged, held = verdict in CAGED, outcome in protocol.GRASP_STATUSES
     if verdict in DECIDED and (outcome == "unstable" or caged == (outcome == "escaped")):
         if outcome == "unstable":
             claim, envs = "cage", _worst(sub, "unstable")
@@ -152,12 +158,13 @@ def _disagreement(c: int, verdict: str, outcome: str, sub: list[dict], label: st
             claim, envs = "cage", _worst(sub, None)               # not caged, yet it never escaped
         out.append((claim, envs))
     if verdict in DECIDED and (verdict == "grasp") != held:
-        envs = _worst([r for r in sub if r["status"] != "held"], None) if verdict == "grasp" else _worst(sub, None)
+        envs = _worst([r for r in sub if r["status"] not in protocol.GRASP_STATUSES], None) if verdict == "grasp" \
+            else _worst(sub, None)
         out.append(("grasp", envs))
     rows = []
     for claim, envs in out:
         expected = {"cage": "not escaped" if caged else "escaped",
-                    "grasp": "held" if verdict == "grasp" else "not held"}[claim]
+                    "grasp": "held or squeezed" if verdict == "grasp" else "neither held nor squeezed"}[claim]
         reasons = [_env_reason(r) for r in envs]
         rows.append({"candidate": c, "label": label, "verdict": verdict, "outcome": outcome, "claim": claim,
                      "expected": expected, "environments": len(envs),
@@ -169,11 +176,12 @@ def confusion(verdicts: list[str], rows: list[dict], labels: list[str] | None = 
     """Geometry against physics, like with like (JSON-serialisable).
 
     ``table``: geometric verdict × candidate outcome (:func:`candidate_outcomes`: ``held`` /
-    ``displaced`` / ``escaped`` / ``unstable``). Two agreements over the candidates with a decided
-    verdict (``grasp``, ``cage_only``, ``not_caged``): ``cage_agreement``, "caged (``grasp`` or
-    ``cage_only``)" ⇔ "not ``escaped`` in any test", and ``grasp_agreement``, "``grasp``" ⇔ "``held`` in
-    every test" (``agreement`` is the grasp agreement too); an ``unstable`` candidate agrees with no
-    claim. ``disagreements``: one entry per broken claim, with the reason (which test and direction,
+    ``squeezed`` / ``displaced`` / ``escaped`` / ``unstable``). Two agreements over the candidates
+    with a decided verdict (``grasp``, ``cage_only``, ``not_caged``): ``cage_agreement``, "caged
+    (``grasp`` or ``cage_only``)" ⇔ "not ``escaped`` in any test", and ``grasp_agreement``,
+    "``grasp``" ⇔ "``held`` or ``squeezed`` in every test" (caged, and the soft parts either brought
+    it back or still press it: the physical side of "the soft parts are deformed at every pose of its
+    cage"; ``agreement`` is the grasp agreement too); an ``unstable`` candidate agrees with no claim. ``disagreements``: one entry per broken claim, with the reason (which test and direction,
     how far, when; ``labels[c]`` names candidate ``c``). ``per_test``: environment counts per test
     and status."""
     n = len(verdicts)
@@ -187,7 +195,8 @@ def confusion(verdicts: list[str], rows: list[dict], labels: list[str] | None = 
         by_cand[r["candidate"]].append(r)
     decided = [c for c in range(n) if verdicts[c] in DECIDED]
     cage_ok = [outcomes[c] != "unstable" and (verdicts[c] in CAGED) == (outcomes[c] != "escaped") for c in decided]
-    grasp_ok = [(verdicts[c] == "grasp") == (outcomes[c] == "held") for c in decided]
+    passed = [o in protocol.GRASP_STATUSES for o in outcomes]
+    grasp_ok = [(verdicts[c] == "grasp") == passed[c] for c in decided]
     disagreements = []
     for c in range(n):
         disagreements += _disagreement(c, verdicts[c], outcomes[c], by_cand[c], labels[c] if labels else None)
@@ -204,10 +213,14 @@ def confusion(verdicts: list[str], rows: list[dict], labels: list[str] | None = 
         "candidates": n,
         "decided": len(decided),
         "held": int(sum(o == "held" for o in outcomes)),
+        "squeezed": int(sum(o == "squeezed" for o in outcomes)),
+        "passed": int(sum(passed)),
         "cage_agreement": frac(cage_ok),
         "grasp_agreement": frac(grasp_ok),
         "agreement": frac(grasp_ok),
         "grasp_held": int(sum(v == "grasp" and o == "held" for v, o in zip(verdicts, outcomes))),
+        "grasp_squeezed": int(sum(v == "grasp" and o == "squeezed" for v, o in zip(verdicts, outcomes))),
+        "grasp_passed": int(sum(v == "grasp" and p for v, p in zip(verdicts, passed))),
         "grasp_total": int(sum(v == "grasp" for v in verdicts)),
         "caged_escaped": int(sum(outcomes[c] == "escaped" for c in caged)),
         "caged_total": len(caged),
@@ -216,6 +229,7 @@ def confusion(verdicts: list[str], rows: list[dict], labels: list[str] | None = 
         "per_test": per_test,
         "outcome_per_candidate": outcomes,
         "held_per_candidate": [o == "held" for o in outcomes],
+        "passed_per_candidate": passed,
         "disagreements": disagreements,
     }
 
