@@ -89,3 +89,37 @@ def test_mjx_import_prints_nothing():
                          env=dict(os.environ, JAX_PLATFORMS="cpu"))
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout == "" and "warp" not in res.stderr.lower(), (res.stdout, res.stderr)
+
+
+def test_mjx_block_cache_is_keyed_on_the_fields_the_step_reads():
+    """The compiled MJX block reads only ``STEP_FIELDS`` of the spec (through ``protocol.inputs`` and
+    ``protocol.update``, run here with numpy on 2D and 3D environments through a ``StepSpec``, which
+    refuses any other field), so specs that differ elsewhere (loads, durations, tolerances) share
+    one in-process compiled function; specs that differ in a step field do not."""
+    import numpy as np
+
+    from cagejax.config import load_scene
+    from cagejax.sim import VerifySpec, backends, protocol
+    from cagejax.sim.verify import build
+    spec = VerifySpec()
+    step = backends.StepSpec(spec)
+    assert step == backends.StepSpec(spec.replace(push_factor=1e12, push_time=0.1, recovery_time=0.05,
+                                                  squeeze_fraction=0.2, hold_distance=0.01, directions=2))
+    assert hash(step) == hash(backends.StepSpec(spec.replace(drop_time=2.0)))
+    assert step != backends.StepSpec(spec.replace(dt=0.001))
+    assert step.dt == spec.dt
+    with pytest.raises(AttributeError, match="STEP_FIELDS"):
+        step.push_factor
+    for config, tests in (("configs/fig4_cross_parallel_gripper.yaml", ("drop", "shake")),
+                          ("configs/fig15_sphere_u_gripper.yaml", ("drop", "shake", "move"))):
+        _, info = build(load_scene(os.path.join(ROOT, config)), spec)
+        env, _ = protocol.environments([info], tests, spec)
+        n, dim = len(env["model"]), protocol.dimension_of(env)
+        layout = backends._layout(info)
+        stats = protocol.initial_stats(n, np, None, dim, nq=len(info["qpos0"]))
+        q = np.tile(np.asarray(info["qpos0"], float), (n, 1))
+        for t in (0.0, env["t0"][0] + 0.3, env["t_end"][0]):
+            tt = np.full(n, t)
+            protocol.inputs(tt, env, step, np)
+            stats = protocol.update(stats, tt, q, np.zeros((n, len(q[0]) - (1 if dim == 3 else 0))), env, layout,
+                                    step, np)

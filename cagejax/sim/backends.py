@@ -177,7 +177,42 @@ def _shard(tree, size: int, layout):
                         else x, tree)
 
 
+#: the VerifySpec fields the compiled MJX block reads (through :func:`cagejax.sim.protocol.inputs`
+#: and :func:`~cagejax.sim.protocol.update`); everything else reaches it through the environments'
+#: arrays, so specs that differ only elsewhere share one compiled function
+STEP_FIELDS = ("dt", "unstable_speed", "close_time", "shake_frequency", "transport_time", "transport_turn",
+               "transport_distance", "move_waypoints", "move_segment_time")
+
+
+class StepSpec:
+    """The :data:`STEP_FIELDS` of a :class:`VerifySpec`, hashable, for the traced step: reading any
+    other field raises AttributeError (naming :data:`STEP_FIELDS`), so a protocol change that reads a
+    new field in the step cannot silently share a compiled function across specs that differ there."""
+
+    __slots__ = ("_values",)
+
+    def __init__(self, spec: VerifySpec):
+        object.__setattr__(self, "_values", tuple((f, getattr(spec, f)) for f in STEP_FIELDS))
+
+    def __getattr__(self, name):
+        for f, v in object.__getattribute__(self, "_values"):
+            if f == name:
+                return v
+        raise AttributeError(f"the MJX step reads VerifySpec.{name}, which is not in "
+                             f"cagejax.sim.backends.STEP_FIELDS (add it there: it keys the compiled function)")
+
+    def __eq__(self, other):
+        return isinstance(other, StepSpec) and self._values == other._values
+
+    def __hash__(self):
+        return hash(self._values)
+
+
 def _mjx_block_fn(treedef, var_pos: tuple, n_steps: int, layout_key, spec: VerifySpec, body_id: int):
+    """The jitted block of ``n_steps`` steps, cached in-process on what it depends on: the model's
+    structure, the varying fields' positions, the layout, the object's body and the spec's
+    :data:`STEP_FIELDS` (:class:`StepSpec`)."""
+    spec = StepSpec(spec)
     key = (treedef, var_pos, n_steps, layout_key, spec, body_id)
     if key in _JIT_CACHE:
         return _JIT_CACHE[key]
