@@ -78,8 +78,8 @@ def chunk_size_for(total: int, spec: VerifySpec) -> int:
 def soft_press_depth(mj_models: list, infos: list[dict], env: dict, final_qpos, spec: VerifySpec) -> np.ndarray:
     """``[B]`` how deep (m) the soft parts still press the object in the state after the recovery:
     the largest penetration ``-dist`` of a contact between a soft geom (``info["soft_geoms"]``) and an
-    object geom (``info["object_geoms"]``), 0 where none touches, NaN for a non-finite state (and
-    for every environment of a model without soft geoms, 0). ``final_qpos[B, nq]`` is the
+    object geom (``info["object_geoms"]``), 0 where none touches (always for a hand without soft
+    parts), NaN for a non-finite state. ``final_qpos[B, nq]`` is the
     protocol's ``final_qpos`` (:func:`cagejax.sim.protocol.initial_stats`); in 3D the mocap base is
     put at its pose then (:func:`cagejax.sim.protocol.hand_pose_3d` at ``t_end``: at rest during the
     recovery). Positions only, so the same classic-MuJoCo collision measures both backends' states; a
@@ -97,10 +97,10 @@ def soft_press_depth(mj_models: list, infos: list[dict], env: dict, final_qpos, 
         m = mj_models[k]
         if k not in cache:
             def ids(names):
-                return {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in names}
+                return np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in names], np.int64)
             cache[k] = (mujoco.MjData(m), ids(infos[k]["soft_geoms"]), ids(infos[k]["object_geoms"]))
         d, soft, obj = cache[k]
-        if not soft:
+        if not len(soft):
             continue
         if not np.all(np.isfinite(qpos[j])):
             out[j] = np.nan
@@ -109,12 +109,9 @@ def soft_press_depth(mj_models: list, infos: list[dict], env: dict, final_qpos, 
         if dim == 3:
             d.mocap_pos[0], d.mocap_quat[0] = hpos[j], hquat[j]
         mujoco.mj_fwdPosition(m, d)
-        deepest = 0.0
-        for c in d.contact[:d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if (g1 in soft and g2 in obj) or (g2 in soft and g1 in obj):
-                deepest = max(deepest, -float(c.dist))
-        out[j] = deepest
+        g = d.contact.geom[:d.ncon]
+        pair = (np.isin(g[:, 0], soft) & np.isin(g[:, 1], obj)) | (np.isin(g[:, 1], soft) & np.isin(g[:, 0], obj))
+        out[j] = max(0.0, float(np.max(-d.contact.dist[:d.ncon][pair]))) if pair.any() else 0.0
     return out
 
 
