@@ -331,37 +331,55 @@ class PoseSpace3D:
 
     def neighbours(self, tree: _Tree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pairs ``(cell, leaf)``: every leaf sharing a positive-measure facet piece with each cell of
-        ``ids`` (module docstring, *Adjacency*)."""
+        ``ids`` (module docstring, *Adjacency*). Across a translation facet, or a rotation facet inside
+        a cube face, the cell of the same levels there is looked up first (:meth:`_Tree.find`): when it
+        is a leaf it is the only neighbour across that facet; otherwise the probe is searched from it
+        (or from the root cell when the tree has no such cell)."""
         lo, hi = tree.lo[ids], tree.hi[ids]
+        level, index = tree.level[ids].astype(np.int64), tree.index[ids]
         total = np.asarray(self.t_root, np.int64) * self.t_upr
-        rows, qlos, qhis = [], [], []
+        src, dst = [], []
+
+        def probe(rows, qlo, qhi, axis=None, step=0):
+            start = self.roots(qlo)
+            if axis is not None:             # the same-level cell across the facet
+                nb = index[rows].copy()
+                nb[:, axis] += step
+                same = tree.find(level[rows], nb)
+                direct = same >= 0
+                direct[direct] = tree.child[same[direct]] < 0
+                src.append(ids[rows[direct]])
+                dst.append(same[direct])
+                keep = ~direct
+                rows, qlo, qhi = rows[keep], qlo[keep], qhi[keep]
+                start = np.where(same[keep] >= 0, same[keep], start[keep])
+            if len(rows):
+                qi, leaf = tree.overlapping(qlo, qhi, start)
+                src.append(ids[rows[qi]])
+                dst.append(leaf)
+
         for a in range(3):
             for s in (-1, 1):
                 qlo, qhi = lo.copy(), hi.copy()
                 qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
                 ok = (qlo[:, a] >= 0) & (qlo[:, a] < total[a])
                 qhi[:, a] = qlo[:, a] + 1
-                rows.append(np.flatnonzero(ok))
-                qlos.append(qlo[ok])
-                qhis.append(qhi[ok])
+                probe(np.flatnonzero(ok), qlo[ok], qhi[ok], a, s)
         if self.k:
-            for r, face, rlo, rhi in self._rotation_probes(lo[:, 3:], hi[:, 3:]):
+            for r, face, rlo, rhi, same in self._rotation_probes(lo[:, 3:], hi[:, 3:]):
                 qlo, qhi = lo[r].copy(), hi[r].copy()
                 qlo[:, 3:], qhi[:, 3:] = rlo, rhi
                 qlo[:, 3] += face * self.N
                 qhi[:, 3] += face * self.N
-                rows.append(r)
-                qlos.append(qlo)
-                qhis.append(qhi)
-        r = np.concatenate(rows)
-        qlo, qhi = np.concatenate(qlos), np.concatenate(qhis)
-        qi, leaf = tree.overlapping(qlo, qhi, self.roots(qlo))
-        return ids[r[qi]], leaf
+                probe(r, qlo, qhi, *(same or (None, 0)))
+        return np.concatenate(src), np.concatenate(dst)
 
     def _rotation_probes(self, lo: np.ndarray, hi: np.ndarray):
         """One-unit-thick boxes just beyond each facet of the rotation boxes ``[lo, hi)`` (units, axis 3
-        offset by the face): ``(rows, face, probe_lo, probe_hi)`` with local face coordinates; a facet
-        on a cube-face side is carried to the glued face (:class:`CubeSurfaceCells` gluing)."""
+        offset by the face): ``(rows, face, probe_lo, probe_hi, same)`` with local face coordinates; a
+        facet on a cube-face side is carried to the glued face (:class:`CubeSurfaceCells` gluing).
+        ``same = (tree axis, ±1)`` when the facet lies inside the cube face (the cell of the same levels
+        across it has its tree index moved by ±1 on that axis), None across a cube-face side."""
         rot, N, K = self.rot, self.N, self.k
         face = lo[:, 0] // N
         llo, lhi = lo.copy(), hi.copy()
@@ -376,7 +394,7 @@ class PoseSpace3D:
                 qlo, qhi = llo[r].copy(), lhi[r].copy()
                 qlo[:, k] = lhi[r, k] if s > 0 else llo[r, k] - 1
                 qhi[:, k] = qlo[:, k] + 1
-                yield r, face[r], qlo, qhi
+                yield r, face[r], qlo, qhi, (3 + k, s)
                 r = np.flatnonzero(~inside)
                 if not len(r):
                     continue
@@ -400,7 +418,7 @@ class PoseSpace3D:
                     side = np.where(sig_new > 0, N - 1, 0)
                     qlo[:, j] = np.where(is_f, side, clo)
                     qhi[:, j] = np.where(is_f, side + 1, chi)
-                yield r, rot._face_id(m, new_sign), qlo, qhi
+                yield r, rot._face_id(m, new_sign), qlo, qhi, None
 
     def containing(self, tree: _Tree, pos, quat) -> np.ndarray:
         """Leaves whose closed cell holds (up to 1e-6 units in translation and 1e-9 rad in rotation) the

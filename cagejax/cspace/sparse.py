@@ -198,12 +198,19 @@ class _Tree:
         self.distant = np.zeros(cap, bool)
         self.queried = np.zeros(cap, bool)           # face neighbours listed in the edge set
         # the integer key of a cell (level, index) (find_keys): per axis a bit shift for its level and one
-        # for its index; None when the keys would not fit in 63 bits
+        # for its index, packed exactly when they fit in 63 bits; else each axis's (level, index) is packed
+        # alone and the axes are mixed by odd 64-bit multipliers into one hash (find_keys then checks the
+        # cell it finds: a collision only costs a tree search)
         widths = []
         for a in range(d):
             widths += [int(space.max_level[a]).bit_length(), int(space.total_units()[a] - 1).bit_length()]
         shifts = np.cumsum([0] + widths[:-1]).astype(np.int64)
-        self._layout = (shifts[0::2], shifts[1::2]) if sum(widths) <= 63 else None
+        self._exact = sum(widths) <= 63
+        if self._exact:
+            self._layout = (shifts[0::2], shifts[1::2])
+        else:
+            self._layout = (np.array(widths[1::2], np.int64), np.zeros(d, np.int64))
+            self._mix = (np.random.default_rng(0x5EED).integers(1, 2 ** 62, d, dtype=np.int64) * 2 + 1).astype(np.uint64)
         self._keys_n, self._keys, self._key_ids = 0, np.zeros(0, np.int64), np.zeros(0, np.int64)
 
     def _grow(self, need: int) -> None:
@@ -297,12 +304,25 @@ class _Tree:
 
     def _key(self, level, index) -> np.ndarray:
         lsh, ish = self._layout
-        return np.sum((np.asarray(level, np.int64) << lsh) | (np.asarray(index, np.int64) << ish), -1)
+        parts = (np.asarray(level, np.int64) << lsh) | (np.asarray(index, np.int64) << ish)
+        if self._exact:
+            return np.sum(parts, -1)
+        with np.errstate(over="ignore"):
+            return np.sum(parts.astype(np.uint64) * self._mix, -1, dtype=np.uint64).view(np.int64)
+
+    def find(self, level, index) -> np.ndarray:
+        """Ids of the cells ``(level[N, d], index[N, d])`` (-1 where the tree has none)."""
+        found = self.find_keys(self._key(level, index))
+        if not self._exact:                  # hashed keys: keep only true matches
+            ok = found >= 0
+            ok[ok] = np.all((self.level[found[ok]] == level[ok]) & (self.index[found[ok]] == index[ok]), 1)
+            found = np.where(ok, found, -1)
+        return found
 
     def find_keys(self, keys: np.ndarray) -> np.ndarray:
-        """Ids of the cells with keys ``keys`` (:meth:`_key`; -1 where the tree has no such cell). The
-        sorted keys of all cells are kept and merged with those of the cells made since the last call
-        (cells are never removed)."""
+        """Ids of the cells with keys ``keys`` (:meth:`_key`; -1 where the tree has no such cell; with
+        hashed keys, :meth:`find` checks the match). The sorted keys of all cells are kept and merged
+        with those of the cells made since the last call (cells are never removed)."""
         if self._keys_n < self.n:
             new = np.arange(self._keys_n, self.n)
             k = self._key(self.level[new], self.index[new])
@@ -325,7 +345,7 @@ class _Tree:
         ids = np.asarray(ids, np.int64)
         total = sp.total_units()
         per_root = sp.units_per_root()
-        keyed = self._layout is not None
+        keyed = self._exact
         level = self.level[ids].astype(np.int64)
         index = self.index[ids]
         if keyed:
