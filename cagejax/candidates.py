@@ -52,7 +52,7 @@ selecting by them would select by where refinement stopped. The verdicts themsel
 (caged ⇔ not escaped) scores them right: a ``cage_only`` object that escapes contradicts its
 certificate; but a cage that takes less penetration to leave than the soft contacts give under a load
 (the disc above) is one the simulation may not have, which the margin avoids. The *grasp* agreement
-(``grasp`` ⇔ held in every test) expects a ``cage_only`` object not to be held, but
+(``grasp`` ⇔ held or squeezed in every test) expects a ``cage_only`` object not to be held, but
 ``held`` means "back within the hold tolerance after the load": a cage whose free region lies within
 the hold tolerance of the reference pose reads ``held`` in physics although the soft parts do not
 immobilise the object, so a tight ``cage_only`` control may disagree there without either side being

@@ -422,8 +422,9 @@ def _do_verify(args, scene, spec, out, rows) -> dict | None:
     update_summary(out, "verification", entry)
     grasps = conf["grasp_total"]
     print(f"  verify ({vspec.backend}): {len(outcome_rows)} environments in {seconds:.1f} s; "
-          f"{conf['grasp_held']}/{grasps} geometric grasps held; agreement caged/not escaped "
-          f"{conf['cage_agreement']:.0%}, grasp/held {conf['grasp_agreement']:.0%} -> verification.csv")
+          f"{conf['grasp_held']} held + {conf['grasp_squeezed']} squeezed of {grasps} geometric grasps; agreement "
+          f"caged/not escaped {conf['cage_agreement']:.0%}, grasp/held or squeezed {conf['grasp_agreement']:.0%} "
+          f"-> verification.csv")
     return entry
 
 

@@ -60,7 +60,7 @@ def _name(path):
 
 
 def test_every_spatial_paper_scenario_has_a_config():
-    assert sorted(PAPER_3D) == sorted(_name(p) for p in CONFIGS_3D)
+    assert sorted(PAPER_3D) == sorted(_name(p) for p in CONFIGS_3D if not _name(p).endswith("_map"))
 
 
 SWEPT = {"finger_hand": ("theta1", "theta2"), "u_gripper": ("width",)}

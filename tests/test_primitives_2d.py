@@ -187,4 +187,4 @@ def test_verify_runs_on_a_primitives_sweep(tmp_path, monkeypatch, capsys):
     rows = list(csv.DictReader(open(os.path.join(out, "verification.csv"))))
     grasp = [r for r in rows if r["verdict"] == "grasp"]
     assert len(grasp) == 2 and all(r[SWEPT] == "0.014" and r["status"] == "held" for r in grasp)
-    assert {r["status"] for r in rows} <= {"held", "displaced", "escaped", "unstable"}
+    assert {r["status"] for r in rows} <= {"held", "squeezed", "displaced", "escaped", "unstable"}
