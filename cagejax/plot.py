@@ -239,7 +239,8 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
 
     One swept parameter: verdict bands along the axis with the escape clearance and the deformation
     depth as curves (mm). Two (e.g. ``width`` × ``pad_thickness``, or a finger hand's ``theta1`` ×
-    ``theta2``): a verdict map with contours of the escape clearance (mm). More than two: the first
+    ``theta2``): a verdict map with contours of the escape clearance (mm) over the points whose verdict
+    is certain (``unknown`` points and points not computed are left out). More than two: the first
     two, at the middle of the others. ``rows`` (:func:`cagejax.candidates.pick`): the most robust
     candidates (stars, numbered by rank) and the negative controls (crosses) are marked."""
     import matplotlib.pyplot as plt
@@ -276,9 +277,13 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
         (x, xlabel, sx), (y, ylabel, sy) = axis_values(v, dims[0]), axis_values(v, dims[1])
         codes = np.ma.masked_less(v["verdict"].values.astype(int).T, 0)
         ax.pcolormesh(x, y, codes, cmap=cmap, vmin=-0.5, vmax=len(VERDICTS) - 0.5, shading="nearest")
-        esc = 1e3 * v["escape_clearance"].values.T
+        # contours only over the points with a certain verdict: at an unknown point a condition is open
+        # (its escape clearance can be a nominal value whose certified interval straddles 0), and a
+        # point not computed has none
+        certain = (codes.filled(-1) >= 0) & (codes.filled(-1) != VERDICTS.index("unknown"))
+        esc = np.where(certain, 1e3 * v["escape_clearance"].values.T, np.nan)
         if np.isfinite(esc).sum() > 3 and len(x) > 1 and len(y) > 1:
-            cs = ax.contour(x, y, esc, colors="k", linewidths=0.7)
+            cs = ax.contour(x, y, np.ma.masked_invalid(esc), colors="k", linewidths=0.7)
             ax.clabel(cs, fontsize=7, fmt="%.1f mm")
             from matplotlib.lines import Line2D
             handles.append(Line2D([], [], color="k", lw=0.7, label="escape clearance (mm)"))
