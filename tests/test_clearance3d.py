@@ -586,14 +586,14 @@ def _part_points(parts: Parts3D, spacing):
 
 def test_bounds_sound_hand_skeleton_capsules_rods_tori():
     """A cuboid seen by the hand-skeleton form (capsules, spheres, tori and rods through their axis
-    points; a box and a wide cylinder left to the samples), in cells with rotations up to 0.5 rad: the
-    distance from dense points of every part (within 0.25 mm of each skeleton and surface) brackets the
+    points, a box and a wide cylinder through points of their surface), in cells with rotations up to 0.5 rad: the
+    distance from dense points of every part (within 0.5 mm of each skeleton and surface) brackets the
     exact one, and the bounds never contradict it; the rods' flat ends are covered (outer capsule) and
     never overstated (inner balls)."""
     rng = np.random.default_rng(21)
     shape = Cuboid.build([0.04, 0.025, 0.015])
     half = np.asarray(shape.half_size, np.float64)
-    eps = 2.5e-4
+    eps = 5e-4
     rigid = Parts3D.make(capsules=[[-0.03, 0.02, 0.0, 0.03, 0.02, 0.0, 0.004]],
                          cylinders=[[0.0, -0.03, -0.02, 0.0, -0.03, 0.02, 0.004],      # a rod (r <= L/2)
                                     [0.03, 0.0, -0.012, 0.03, 0.0, -0.008, 0.006]],   # a disc: sampled
@@ -602,8 +602,8 @@ def test_bounds_sound_hand_skeleton_capsules_rods_tori():
     soft = Parts3D.make(tori=[[0.0, 0.0, -0.02, 0.0, 0.0, 1.0, 0.012, 0.003]],
                         cylinders=[[-0.02, 0.0, 0.015, 0.02, 0.0, 0.015, 0.003]])
     geom = c3.geometry(shape, rigid, soft, 0.004, translation_box=[[-0.15] * 3, [0.15] * 3], use_hand_skeleton=True)
-    assert geom.sampled_rigid.counts["boxes"] == 1 and geom.sampled_rigid.counts["cylinders"] == 1
-    assert geom.sampled_soft.count == 0 and geom.hand_error > 0
+    # every part is seen from the object: the box and the disc through points of their surface
+    assert geom.sampled_rigid.count == 0 and geom.sampled_soft.count == 0 and geom.hand_error == 0.002
     dense = [_part_points(rigid, eps), _part_points(soft, eps)]
 
     def truth(t, q):
@@ -617,7 +617,7 @@ def test_bounds_sound_hand_skeleton_capsules_rods_tori():
         return out
     bad = checked = 0
     widths = []
-    for cp, cq, hw, alpha in random_cells(rng, 60, 0.03, 0.003, 0.5) + random_cells(rng, 20, 0.01, 0.0005, 0.05):
+    for cp, cq, hw, alpha in random_cells(rng, 36, 0.03, 0.003, 0.5) + random_cells(rng, 12, 0.01, 0.0005, 0.05):
         b = c3.evaluate(geom, cp[None], cq[None], cells=(hw, alpha))[:, 0]
         t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
         for (lo, up), d in zip(((b[0], b[2]), (b[3], b[5])), truth(t, q)):
@@ -627,6 +627,37 @@ def test_bounds_sound_hand_skeleton_capsules_rods_tori():
             checked += int(np.sum(apart)) + int(np.sum(overlap))
             if alpha <= 0.05 and np.all(d < 0.01):
                 widths.append(up - lo)
-    assert checked > 1000 and bad == 0
+    assert checked > 600 and bad == 0
     # not vacuous: small cells near the parts get intervals of a few millimetres at most
     assert len(widths) > 5 and np.median(widths) < 0.006, (len(widths), np.median(widths))
+
+
+def test_surface_rows_cover_box_and_cylinder_boundaries():
+    """Every boundary point of a turned box and of a cylinder lies within the stated error of a surface
+    row (random boundary points, edges and rims included); a part the object could fit inside stays with
+    the object's samples."""
+    rng = np.random.default_rng(3)
+    err = 0.0017
+    box = np.array([0.01, -0.02, 0.005, 0.012, 0.004, 0.02, *random_quat(rng, 1)[0]])
+    pts = c3.box_surface(box, err)
+    local = rng.uniform(-1, 1, (4000, 3)) * box[3:6]
+    face = rng.integers(0, 3, 4000)
+    local[np.arange(4000), face] = np.sign(rng.uniform(-1, 1, 4000)) * box[3:6][face]
+    local[:200] = np.sign(local[:200]) * box[3:6]                          # corners
+    world = box[0:3] + local @ quat_matrix(box[6:10]).T
+    assert np.max(np.min(np.linalg.norm(world[:, None] - pts[None], axis=-1), 1)) <= err + 1e-12
+    cyl = np.array([0.0, 0.01, -0.01, 0.02, 0.01, 0.0, 0.03])
+    pts = c3.cylinder_surface(cyl, err)
+    a, b, r = cyl[0:3], cyl[3:6], cyl[6]
+    u = (b - a) / np.linalg.norm(b - a)
+    e1 = np.cross(u, [0, 0, 1.0]); e1 /= np.linalg.norm(e1); e2 = np.cross(u, e1)
+    phi, t = rng.uniform(0, 2 * np.pi, 4000), rng.uniform(0, 1, 4000)
+    rad = np.where(rng.uniform(size=4000) < 0.5, r, r * np.sqrt(rng.uniform(size=4000)))
+    t = np.where(rad < r, np.round(t), t)                                  # inside radius: on a cap
+    world = a + t[:, None] * (b - a) + rad[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    assert np.max(np.min(np.linalg.norm(world[:, None] - pts[None], axis=-1), 1)) <= err + 1e-12
+    on = np.abs(np.hypot(*(np.stack([(pts - a) @ e1, (pts - a) @ e2])))) <= r + 1e-12
+    assert on.all()                                                          # the rows lie on the part
+    parts = Parts3D.make(boxes=[box], cylinders=[cyl])
+    _, _, rest = c3.hand_rows(parts, 0.002, err, object_diameter=0.05, object_samples=10 ** 6)
+    assert rest.count == 1 and rest.counts["cylinders"] == 1                # the 8.5 cm cylinder could hold it

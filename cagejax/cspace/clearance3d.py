@@ -80,19 +80,19 @@ upper]``) feeds the continuous measures.
 
 **Hand-skeleton form.** Parts that are balls swept along a skeleton (spheres, capsules, tori) and
 *rods* (cylinders of radius ``r`` at most half their length) can be seen from the object instead: rows
-``(c_j, r_j, r'_j)`` of points ``c_j`` of the part's skeleton (the rod's axis), every skeleton point
-within ``e_h`` of a row of its primitive, with an *outer* radius ``r_j`` (the union of the balls
+``(c_j, r_j, r'_j, e_j)`` of points ``c_j`` of the part's skeleton (the rod's axis), every skeleton point
+within ``e_j`` of a row of its primitive, with an *outer* radius ``r_j`` (the union of the balls
 ``B(c, r_j)`` over the skeleton contains the part: for a rod, the capsule of its radius) and an *inner*
 radius ``r'_j`` (``B(c_j, r'_j)`` lies in the part: a rod's axis point at ``t`` from the nearer end gets
 ``min(r, t)``). With ``l_j = Rᵀ(c_j − t)``, ``s_j = sdf_O(l_j)`` and ``m_j = κ·min(|l_j|, ρ)``, for every
 pose ``q'`` of the cell:
 
 - *Free / distance from below.* Every point ``x`` of the part is in a ball ``B(c, r_j)`` with ``c`` a
-  skeleton point within ``e_h`` of ``c_j``, so ``dist(x, O(q')) >= dist(c_j, O(q')) − e_h − r_j``, and
+  skeleton point within ``e_j`` of ``c_j``, so ``dist(x, O(q')) >= dist(c_j, O(q')) − e_j − r_j``, and
   ``dist(c_j, O(q')) >= dist(c_j, O(q)) − |w| − m_j`` (the pose's motion of the point ``l_j`` seen from
   the object, as for the reference points) ``>= s_j − |w| − m_j`` (``sdf_O`` never overstates a
   distance; when ``s_j < 0`` the right side is negative). So ``dist(O(q'), part) >= min_j (s_j − r_j −
-  m_j) − e_h − |w|``, and a positive value proves the part and ``O(q')`` apart — whole balls are
+  e_j − m_j) − |w|``, and a positive value proves the part and ``O(q')`` apart — whole balls are
   bounded, so no ``out`` term is needed for these parts and no part can be swallowed unseen.
 - *Blocked / distance from above.* ``dist(c_j, O(q')) <= max(s_j + m_j + |w|, 0)`` where ``sdf_O`` is
   exact outside (``s_j >= 0``), and also when ``s_j < 0``: the ball ``B(l_j, −s_j)`` lies in the object,
@@ -100,12 +100,22 @@ pose ``q'`` of the cell:
   the distance is at most ``s_j + m_j + |w| − r'_j``, and a negative value proves an overlap. For a
   ``"bound"`` SDF only the rows with ``s_j < 0`` are used.
 
-These enter the rows ``out`` (nominal ``min_j (s_j − r_j)``), ``out moved`` (with ``− m_j − e_h``) and
-``in moved`` of :func:`_terms`; the samples then meet only the other parts (boxes, wide cylinders). A
-rod's axis needs ``L/h`` points against ``≈ A/h²`` boundary samples of the object, each against every
-part: for the U gripper's rods this cuts the kernel's work per cell by one to two orders of magnitude
-(docs/engine3d.md). The cost is looseness where the outer capsule sticks out of a rod's flat end (by at
-most ``r``) and at its rim (the inner balls shrink there).
+*Surface rows.* A box or a wide cylinder ``P`` is seen through points of its *boundary* (``r_j = r'_j =
+0``, every boundary point within ``e_j`` of a row) when it is narrower than the object: its diameter
+below a lower bound of the object's (two samples that far apart), so ``O(q')`` never lies inside ``P``.
+The object is connected, so if it meets ``P`` it meets ``∂P`` (it is not inside ``P`` and not outside
+it): some boundary point lies in ``O(q')`` and the row bound above is ``<= 0`` there; if it misses ``P``
+the nearest point of ``P`` lies on ``∂P``, where the bound holds. The upper bound holds for any point of
+the part. Boxes get a grid on each face, cylinders a grid of angles × heights and a square grid on each
+cap pulled onto the disc (:func:`box_surface`, :func:`cylinder_surface`), at the samples' covering error.
+
+These enter the rows ``out`` (nominal ``min_j (s_j − r_j)``), ``out moved`` (``min_j (s_j − r_j − e_j −
+m_j)``) and ``in moved`` of :func:`_terms`; the samples then meet only the other parts. A rod's axis
+needs ``L/h`` points against ``≈ A/h²`` boundary samples of the object, each against every part: for the
+U gripper's rods this cuts the kernel's work per cell by one to two orders of magnitude
+(docs/engine3d.md); a small box's surface needs fewer points than the object's when it is smaller. The
+cost is looseness where the outer capsule sticks out of a rod's flat end (by at most ``r``) and at its
+rim (the inner balls shrink there).
 
 **Samples or skeleton.** A skeleton needs far fewer points for the same error ``e`` (a torus of major
 radius ``R`` needs ``≈ πR/e`` points on its centre circle against ``≈ 4π²Rr/e²`` on its surface) and has
@@ -162,6 +172,14 @@ def rounding_allowance_3d(translation_box, part_boxes, radius: float) -> float:
     return planar * ROUNDING_OPS_3D / ROUNDING_OPS
 
 
+def _frame(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing the unit ``u[3]`` to an orthonormal frame."""
+    a = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = a - (a @ u) * u
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1)
+
+
 def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, float]:
     """Points of a skeleton (a :class:`Parts3D` of spheres, capsules and tori: balls swept along
     points, segments and circles) as ``samples[M, 4]`` = (point (3), radius of its primitive) and the
@@ -190,10 +208,7 @@ def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, flo
     for row in np.asarray(skeleton.tori, np.float64)[np.asarray(skeleton.torus_active, bool)]:
         c, u, big, r = row[0:3], row[3:6] / np.linalg.norm(row[3:6]), row[6], row[7]
         k = max(3, math.ceil(2 * math.pi * big / spacing))
-        a = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
-        e1 = a - (a @ u) * u
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(u, e1)
+        e1, e2 = _frame(u)
         phi = 2 * np.pi * np.arange(k) / k
         pts = c + big * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
         rows.append(np.concatenate([pts, np.full((k, 1), r)], 1))
@@ -204,20 +219,75 @@ def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, flo
 ROD_ASPECT = 0.5         # a hand cylinder joins the hand skeleton when radius <= ROD_ASPECT * length
 HAND_SPACING = 0.25      # hand-skeleton spacing as a fraction of the sample spacing (1D: cheap to refine)
 _FAR_RADIUS = -1e30      # radius of the padding row of an empty hand skeleton: its terms are +huge
+HAND_COLUMNS = 6         # a hand row: point (3, hand frame), outer radius, inner radius, covering error (m)
+ROW_COST = 2.0           # a hand row costs about this many sample-part evaluations (measured on CPU)
 
 
-def hand_skeleton(parts: Parts3D, spacing: float) -> tuple[np.ndarray, float, Parts3D]:
-    """The parts of a hand that are balls swept along a skeleton, as points for the *hand-skeleton
-    form* (module docstring): ``rows[M, 5]`` = (point (3, hand frame), outer radius, inner radius), the
-    covering error ``e_h`` (m; every skeleton point within ``e_h <= spacing / 2`` of a row of its own
-    primitive) and the *rest*: a :class:`Parts3D` of the parts left to the object's samples (boxes and
-    the cylinders wider than ``ROD_ASPECT`` × their length).
+def _nodes(half: float, step: float) -> np.ndarray:
+    """Equally spaced points of ``[−half, half]``, ends included, at most ``step`` apart."""
+    return np.linspace(-half, half, max(2, math.ceil(2 * half / step) + 1)) if half > 0 else np.zeros(1)
+
+
+def box_surface(row: np.ndarray, error: float) -> np.ndarray:
+    """``[M, 3]`` points of the boundary of the box ``row`` (:class:`Parts3D` box row, hand frame): on
+    each face a grid whose cells are at most ``√2·error`` on a side, so every point of the face is within
+    ``error`` (half a cell's diagonal) of a node."""
+    c, half, rot = row[0:3], row[3:6], _quat_matrix_np(row[6:10])
+    axes = [_nodes(h, math.sqrt(2) * error) for h in half]
+    pts = []
+    for a in range(3):
+        for side in (-1.0, 1.0):
+            grid = np.meshgrid(*[axes[b] if b != a else np.array([side * half[a]]) for b in range(3)], indexing="ij")
+            pts.append(np.stack(grid, -1).reshape(-1, 3))
+    return c + np.concatenate(pts) @ rot.T
+
+
+def cylinder_surface(row: np.ndarray, error: float) -> np.ndarray:
+    """``[M, 3]`` points of the boundary of the solid cylinder ``row`` (from, to, radius; hand frame),
+    every boundary point within ``error`` of one: on the side ``m = ⌈√2·π r / error⌉`` angles × heights
+    at most ``√2·error`` apart (a side point is within ``π r / m`` of its nearest angle's chord and half
+    a height step of its height); on each cap a square grid of step ``√2·error`` pulled onto the disc
+    (the nearest-point map onto a convex set never lengthens a distance)."""
+    a, b, r = row[0:3], row[3:6], float(row[6])
+    length = float(np.linalg.norm(b - a))
+    u = (b - a) / length
+    e1, e2 = _frame(u)
+    m = max(8, math.ceil(math.sqrt(2) * math.pi * r / error))
+    phi = 2 * np.pi * np.arange(m) / m
+    ring = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2                       # [m, 3]
+    t = (_nodes(0.5 * length, math.sqrt(2) * error) + 0.5 * length) / length
+    side = (a + t[:, None, None] * (b - a) + r * ring[None]).reshape(-1, 3)
+    g = _nodes(r, math.sqrt(2) * error)
+    x, y = [v.ravel() for v in np.meshgrid(g, g, indexing="ij")]
+    scale = np.minimum(1.0, r / np.maximum(np.hypot(x, y), 1e-300))
+    disc = (x * scale)[:, None] * e1 + (y * scale)[:, None] * e2
+    return np.concatenate([side, a + disc, b + disc])
+
+
+def _quat_matrix_np(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def hand_rows(parts: Parts3D, spacing: float, surface_error: float = 0.0, object_diameter: float = 0.0,
+              object_samples: int = 0) -> tuple[np.ndarray, float, Parts3D]:
+    """The parts of a hand seen from the object (*hand-skeleton form*, module docstring): ``rows[M, 6]``
+    (:data:`HAND_COLUMNS`), the largest covering error of a row (m) and the *rest*: a :class:`Parts3D`
+    of the parts left to the object's samples.
 
     Spheres (centre), capsules (points of the segment) and tori (points of the centre circle) are
-    exactly unions of balls of their radius: outer = inner = radius. A *rod*, a cylinder of radius
-    ``r`` at most ``ROD_ASPECT`` × its length ``L``, is sampled on its axis: the capsule of radius ``r``
-    (outer radius) contains it, and the ball of radius ``min(r, t, L − t)`` about the axis point at
-    ``t`` from one end (inner radius) lies in it. Spacing as :func:`skeleton_samples`."""
+    exactly unions of balls of their radius: outer = inner = radius. A *rod*, a cylinder of radius ``r``
+    at most ``ROD_ASPECT`` × its length ``L``, is sampled on its axis: the capsule of radius ``r`` (outer
+    radius) contains it, and the ball of radius ``min(r, t, L − t)`` about the axis point at ``t`` from
+    one end (inner radius) lies in it. Skeleton points at ``spacing`` (:func:`skeleton_samples`).
+
+    With ``surface_error > 0`` the boxes and the other cylinders become *surface rows* (points of their
+    boundary, radii 0, within ``surface_error`` of every boundary point: :func:`box_surface`,
+    :func:`cylinder_surface`) when the part is narrower than ``object_diameter`` (a lower bound of the
+    object's diameter: then the object never fits inside the part) and its points cost less than the
+    ``object_samples`` evaluations it takes off (``ROW_COST`` each); the others stay with the samples."""
     act = {k: np.asarray(getattr(parts, k + "_active"), bool) for k in ("box", "sphere", "capsule", "cylinder",
                                                                          "torus")}
     cyl = np.asarray(parts.cylinders, np.float64)
@@ -226,19 +296,38 @@ def hand_skeleton(parts: Parts3D, spacing: float) -> tuple[np.ndarray, float, Pa
     balls = Parts3D.make(spheres=np.asarray(parts.spheres)[act["sphere"]],
                          capsules=np.asarray(parts.capsules)[act["capsule"]], tori=np.asarray(parts.tori)[act["torus"]])
     rows, err = [], 0.0
+
+    def add(points, outer, inner, e):
+        rows.append(np.concatenate([points, np.broadcast_to(outer, (len(points), 1)),
+                                    np.broadcast_to(inner, (len(points), 1)), np.full((len(points), 1), e)], 1))
+
     if balls.count:
-        pts, err = skeleton_samples(balls, spacing)
-        rows.append(np.concatenate([pts, pts[:, 3:4]], 1))
+        pts, e = skeleton_samples(balls, spacing)
+        add(pts[:, :3], pts[:, 3:4], pts[:, 3:4], e)
+        err = e
     for row in cyl[rod]:
         a, b, r = row[0:3], row[3:6], row[6]
         span = float(np.linalg.norm(b - a))
         n = max(1, math.ceil(span / spacing))
         t = np.arange(n + 1) / n
-        inner = np.minimum(r, np.minimum(t, 1 - t) * span)
-        rows.append(np.concatenate([a + t[:, None] * (b - a), np.full((n + 1, 1), r), inner[:, None]], 1))
+        add(a + t[:, None] * (b - a), r, np.minimum(r, np.minimum(t, 1 - t) * span)[:, None], span / (2 * n))
         err = max(err, span / (2 * n))
-    rest = Parts3D.make(boxes=np.asarray(parts.boxes)[act["box"]], cylinders=cyl[act["cylinder"] & ~rod])
-    rows = np.concatenate(rows, 0) if rows else np.zeros((0, 5))
+    boxes = np.asarray(parts.boxes, np.float64)[act["box"]]
+    wide = cyl[act["cylinder"] & ~rod]
+    keep_boxes, keep_wide = np.ones(len(boxes), bool), np.ones(len(wide), bool)
+    if surface_error > 0:
+        for rows_of, keep, surface, diameter in (
+                (boxes, keep_boxes, box_surface, lambda row: 2 * np.linalg.norm(row[3:6])),
+                (wide, keep_wide, cylinder_surface, lambda row: math.hypot(np.linalg.norm(row[3:6] - row[0:3]), 2 * row[6]))):
+            for i, row in enumerate(rows_of):
+                if diameter(row) < object_diameter:
+                    pts = surface(row, surface_error)
+                    if ROW_COST * len(pts) < object_samples:
+                        add(pts, 0.0, 0.0, surface_error)
+                        err = max(err, surface_error)
+                        keep[i] = False
+    rest = Parts3D.make(boxes=boxes[keep_boxes], cylinders=wide[keep_wide])
+    rows = np.concatenate(rows, 0) if rows else np.zeros((0, HAND_COLUMNS))
     return rows, float(err), rest
 
 
@@ -309,34 +398,34 @@ def _object_terms(shape, parts: Parts3D, rot, pos, kappa, radius):
     return jnp.min(out, axis=0), jnp.min(out_m, axis=0), jnp.min(in_m, axis=0)
 
 
-def _hand_skeleton_terms(shape, rows, rot, pos, kappa, e_h, radius, in_cap):
-    """``(out, out_moved, in_moved)`` (``[C]`` each) of the hand-skeleton rows ``(c_j, r_j, r'_j)``
-    (:func:`hand_skeleton`): with ``l_j = Rᵀ (c_j − t)``, ``s_j = sdf_O(l_j)`` and ``m_j = κ·min(|l_j|,
-    ρ)``, ``out = min_j (s_j − r_j)`` (nominal), ``out_moved = min_j (s_j − r_j − m_j) − e_h`` and
+def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap):
+    """``(out, out_moved, in_moved)`` (``[C]`` each) of the hand rows ``(c_j, r_j, r'_j, e_j)``
+    (:func:`hand_rows`): with ``l_j = Rᵀ (c_j − t)``, ``s_j = sdf_O(l_j)`` and ``m_j = κ·min(|l_j|, ρ)``,
+    ``out = min_j (s_j − r_j)`` (nominal), ``out_moved = min_j (s_j − r_j − e_j − m_j)`` and
     ``in_moved = min_j (s_j + m_j − r'_j)`` over the rows whose ``s_j < in_cap`` (a ``"bound"`` SDF
     may understate a positive distance: only its negative values are used there). Module docstring,
     *hand-skeleton form*."""
     shift = jnp.einsum("cji,cj->ci", rot, pos)                        # Rᵀ t, [C, 3]
 
-    def body(carry, blk):                                            # blk: [K, 5]
+    def body(carry, blk):                                            # blk: [K, 6]
         c = blk[:, None, :3]                                            # [K, 1, 3]
         # Rᵀ (c − t) written out elementwise ([K, C] per coordinate; a batched 3 × 3 product is slow on CPU)
         local = jnp.stack([c[..., 0] * rot[None, :, 0, i] + c[..., 1] * rot[None, :, 1, i] + c[..., 2] * rot[None, :, 2, i]
                            - shift[None, :, i] for i in range(3)], -1)  # [K, C, 3]
         v = shape.sdf(local)                                            # [K, C]
         m = jnp.minimum(jnp.sqrt(jnp.sum(local * local, axis=-1)), radius) * kappa[None]
-        outer, inner = blk[:, 3:4], blk[:, 4:5]
+        outer, inner, err = blk[:, 3:4], blk[:, 4:5], blk[:, 5:6]
         up = jnp.where(v < in_cap, v + m - inner, jnp.inf)
-        return (jnp.minimum(carry[0], jnp.min(v - outer, axis=0)), jnp.minimum(carry[1], jnp.min(v - outer - m, axis=0)),
+        return (jnp.minimum(carry[0], jnp.min(v - outer, axis=0)),
+                jnp.minimum(carry[1], jnp.min(v - outer - err - m, axis=0)),
                 jnp.minimum(carry[2], jnp.min(up, axis=0))), None
 
     inf = jnp.full(pos.shape[:1], jnp.inf, pos.dtype)
-    (out, out_m, in_m), _ = lax.scan(body, (inf,) * 3, rows.reshape(-1, _BLOCK, 5))
-    return out, out_m - e_h, in_m
+    mins, _ = lax.scan(body, (inf,) * 3, rows.reshape(-1, _BLOCK, HAND_COLUMNS))
+    return mins
 
 
-def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, kappa, e, e_h, radius,
-           in_cap):
+def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius, in_cap):
     """``[12, C]``: per part set (rigid, then rigid ∪ soft) the rows ``obj, obj lowered, obj raised,
     out, out moved, in moved`` (:func:`_hand_min_over_samples`, :func:`_object_terms`); ``rigid`` and
     ``soft`` are the parts the samples see, the hand-skeleton rows (:func:`_hand_skeleton_terms`) of
@@ -347,7 +436,7 @@ def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft,
     sets = []
     for parts, rows in ((rigid, hand_rigid), (soft, hand_soft)):
         refs = _object_terms(shape, parts, rot, pos, kappa, radius)
-        skel = _hand_skeleton_terms(shape, rows, rot, pos, kappa, e_h, radius, in_cap)
+        skel = _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap)
         sets.append(tuple(jnp.minimum(a, b) for a, b in zip(refs, skel)))
     out_r, out_s = sets
     both = [jnp.minimum(a, b) for a, b in zip(obj_r + out_r, obj_s + out_s)]
@@ -355,14 +444,14 @@ def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft,
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, e_h, in_cap, pos, quat):
+def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, in_cap, pos, quat):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at the object poses
     ``pos[C, 3]`` (m), ``quat[C, 4]`` (``w x y z``; hand frame). ``samples[M, 4]``: object-frame points
     and radii against the parts ``rigid`` and ``soft``; ``hand_rigid``, ``hand_soft``: hand-skeleton
-    rows ``[K, 5]`` of the other parts, covering error ``e_h`` (module docstring; ``M`` and ``K``
+    rows ``[K, 6]`` of the other parts (:func:`hand_rows`; module docstring; ``M`` and ``K``
     multiples of 16). Pure and traceable; float32 in the engine."""
     zero = jnp.zeros(pos.shape[:1], pos.dtype)
-    t = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, zero, 0.0, e_h, jnp.inf, in_cap)
+    t = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, zero, 0.0, jnp.inf, in_cap)
     return t[jnp.array(_NOMINAL_ROWS)]
 
 
@@ -387,9 +476,9 @@ class Geometry3D:
     rounding: float               # float32 rounding allowance added to every bound (m)
     sampled_rigid: Parts3D = None  # the rigid parts the samples see (all of them without a hand skeleton)
     sampled_soft: Parts3D = None   # … of the soft parts
-    hand_rigid: np.ndarray = None  # [K, 5] hand-skeleton rows of the other rigid parts, padded (float32)
+    hand_rigid: np.ndarray = None  # [K, 6] hand rows (hand_rows) of the other rigid parts, padded (float32)
     hand_soft: np.ndarray = None   # … of the other soft parts
-    hand_error: float = 0.0        # e_h: covering error of the hand skeleton (m)
+    hand_error: float = 0.0        # the largest covering error of a hand row (m)
 
     @property
     def covering_error(self) -> float:
@@ -402,8 +491,17 @@ class Geometry3D:
 def _hand_rows(rows: np.ndarray) -> np.ndarray:
     """Hand-skeleton rows padded to the scan block (one far row when there are none)."""
     if not len(rows):
-        rows = np.array([[0.0, 0.0, 0.0, _FAR_RADIUS, _FAR_RADIUS]])
+        rows = np.array([[0.0, 0.0, 0.0, _FAR_RADIUS, _FAR_RADIUS, 0.0]])
     return _padded(np.asarray(rows, np.float64))
+
+
+def _diameter_lower_bound(points: np.ndarray) -> float:
+    """A lower bound of the diameter of a set holding ``points[M, 3]``: the largest distance between its
+    extreme points along the axes and the eight diagonals (each a pair of its points)."""
+    dirs = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]] + [[1, i, j] for i in (1, -1) for j in (1, -1)], np.float64)
+    proj = points @ dirs.T
+    lo, hi = points[np.argmin(proj, 0)], points[np.argmax(proj, 0)]
+    return float(np.max(np.linalg.norm(hi - lo, axis=1))) if len(points) else 0.0
 
 
 def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_box=None,
@@ -412,7 +510,9 @@ def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_b
     spacing ``spacing`` (m; covering error ``spacing / 2``): the skeleton's points when the shape has a
     skeleton (unless ``use_skeleton`` is False), else its boundary samples. ``use_hand_skeleton``: the
     hand's spheres, capsules, tori and rods are seen through their own skeleton at ``HAND_SPACING`` ×
-    the spacing (:func:`hand_skeleton`, module docstring), the samples only meet the other parts.
+    the spacing, and (for boundary samples) its boxes and wide cylinders through points of their
+    surface where that is cheaper (:func:`hand_rows`, module docstring); the samples only meet the
+    other parts.
     ``translation_box`` (``[2, 3]``, hand frame, m): where the poses will lie, for the rounding
     allowance; default the parts' bounding box grown by twice the circumradius (beyond it the far-cell
     rule decides)."""
@@ -422,20 +522,23 @@ def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_b
         raise ValueError(f"shape {shape.name!r} has no skeleton")
     both = Parts3D.concat(rigid, soft)
     bbox_r, bbox_a = rigid.bounds(), both.bounds()
-    if use_hand_skeleton:
-        rows_r, err_r, sampled_r = hand_skeleton(rigid, HAND_SPACING * spacing)
-        rows_s, err_s, sampled_s = hand_skeleton(soft, HAND_SPACING * spacing)
-        hand_err = max(err_r, err_s)
-    else:
-        rows_r = rows_s = np.zeros((0, 5))
-        sampled_r, sampled_s, hand_err = rigid, soft, 0.0
     if skel is not None:
         samples, err = skeleton_samples(skel, spacing)
-    elif sampled_r.count + sampled_s.count == 0:     # no part sees the samples: one stands for them all
-        samples, err = np.zeros((1, 4)), 0.5 * spacing
     else:
         samples, err = np.asarray(shape.boundary_samples(spacing), np.float64), 0.5 * spacing
         samples = np.concatenate([samples, np.zeros((len(samples), 1))], 1)
+    sampled_r, sampled_s, hand_err = rigid, soft, 0.0
+    rows_r = rows_s = np.zeros((0, HAND_COLUMNS))
+    if use_hand_skeleton:
+        # boxes and wide cylinders become surface rows where the object cannot fit inside them and
+        # they need fewer points than the object's surface (skeleton objects keep their samples)
+        diameter = 0.0 if skel is not None else _diameter_lower_bound(samples[:, :3])
+        args = (HAND_SPACING * spacing, err if skel is None else 0.0, diameter, len(samples))
+        rows_r, err_r, sampled_r = hand_rows(rigid, *args)
+        rows_s, err_s, sampled_s = hand_rows(soft, *args)
+        hand_err = max(err_r, err_s)
+        if skel is None and sampled_r.count + sampled_s.count == 0:   # no part sees the samples
+            samples = samples[:1]
     if translation_box is None:
         translation_box = np.stack([bbox_a[0] - 2 * rho, bbox_a[1] + 2 * rho])
     limit = float(np.max(np.abs(np.asarray(translation_box, np.float64))))
@@ -448,7 +551,7 @@ def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_b
 def sdf_evaluations_per_config(geom: Geometry3D) -> int:
     """Point-SDF evaluations of one configuration: every (padded) sample against every primitive the
     samples see (inactive ones too: they are evaluated), 8 reference points per such primitive and one
-    object SDF per (padded) hand-skeleton row."""
+    object SDF per (padded) hand row."""
     parts = geom.sampled_rigid.count + geom.sampled_soft.count
     hand = int(geom.hand_rigid.shape[0]) + int(geom.hand_soft.shape[0])
     return int(geom.samples.shape[0]) * parts + REFERENCE_POINTS * parts + hand
@@ -473,13 +576,13 @@ def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
 
 
 @jax.jit
-def cell_bounds(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, hw, kappa, e, e_h,
-                radius, bbox_rigid, bbox_all, in_cap, eps):
+def cell_bounds(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, hw, kappa, e, radius,
+                bbox_rigid, bbox_all, in_cap, eps):
     """``[6, C]`` certified bounds of the cells centred at ``pos[C, 3]``, ``quat[C, 4]`` with translation
     half-widths ``hw[C, 3]`` (m) and rotation factors ``kappa[C] = 2 sin(α/2)`` (α the cell's geodesic
     radius): each sample, reference point and hand-skeleton point moved by its own distance from the
     object's origin (module docstring, *per-point motion*)."""
-    terms = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, kappa, e, e_h, radius, in_cap)
+    terms = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius, in_cap)
     return _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps)
 
 
@@ -490,7 +593,7 @@ def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
     hw = np.broadcast_to(np.asarray(half_widths, np.float64), (n, 3))
     kappa = rotation_factor(np.broadcast_to(np.asarray(alpha, np.float64), (n,)))
     # float32 rounding of κ, e and ρ is covered by the allowance's final subtractions
-    scalars = dict(e=f32(geom.sample_error), e_h=f32(geom.hand_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
+    scalars = dict(e=f32(geom.sample_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
                    radius=f32(geom.radius), in_cap=f32(geom.in_cap), eps=f32(geom.rounding))
     return hw.astype(f32), kappa.astype(f32), scalars
 
@@ -533,7 +636,7 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
             rows = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in rows]
         p, q = jnp.asarray(rows[0].astype(np.float32)), jnp.asarray(rows[1].astype(np.float32))
         if per_cell is None:
-            pending.append(raw_clearance(*arrays, np.float32(geom.hand_error), np.float32(geom.in_cap), p, q))
+            pending.append(raw_clearance(*arrays, np.float32(geom.in_cap), p, q))
         else:
             pending.append(cell_bounds(*arrays, p, q, jnp.asarray(rows[2]), jnp.asarray(rows[3]), **per_cell[2]))
     if not pending:
@@ -551,7 +654,6 @@ def bounds(geom: Geometry3D, raw, pos, half_widths, alpha) -> np.ndarray:
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     _check_limit(geom, pos, half_widths)
     hw, kappa, scalars = _cell_args(geom, half_widths, alpha, len(pos))
-    scalars.pop("e_h")
     raw = np.asarray(raw, np.float64)
     m = kappa.astype(np.float64) * geom.radius
     terms = []
