@@ -410,10 +410,10 @@ def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap):
     def body(carry, blk):                                            # blk: [K, 6]
         c = blk[:, None, :3]                                            # [K, 1, 3]
         # Rᵀ (c − t) written out elementwise ([K, C] per coordinate; a batched 3 × 3 product is slow on CPU)
-        local = jnp.stack([c[..., 0] * rot[None, :, 0, i] + c[..., 1] * rot[None, :, 1, i] + c[..., 2] * rot[None, :, 2, i]
-                           - shift[None, :, i] for i in range(3)], -1)  # [K, C, 3]
-        v = shape.sdf(local)                                            # [K, C]
-        m = jnp.minimum(jnp.sqrt(jnp.sum(local * local, axis=-1)), radius) * kappa[None]
+        lx, ly, lz = (c[..., 0] * rot[None, :, 0, i] + c[..., 1] * rot[None, :, 1, i] + c[..., 2] * rot[None, :, 2, i]
+                      - shift[None, :, i] for i in range(3))
+        v = shape.sdf_xyz(lx, ly, lz)                                   # [K, C]
+        m = jnp.minimum(jnp.sqrt(lx * lx + ly * ly + lz * lz), radius) * kappa[None]
         outer, inner, err = blk[:, 3:4], blk[:, 4:5], blk[:, 5:6]
         up = jnp.where(v < in_cap, v + m - inner, jnp.inf)
         return (jnp.minimum(carry[0], jnp.min(v - outer, axis=0)),
