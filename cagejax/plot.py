@@ -284,7 +284,7 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
         esc = np.where(certain, 1e3 * v["escape_clearance"].values.T, np.nan)
         if np.isfinite(esc).sum() > 3 and len(x) > 1 and len(y) > 1:
             cs = ax.contour(x, y, np.ma.masked_invalid(esc), colors="k", linewidths=0.7)
-            ax.clabel(cs, fontsize=7, fmt="%.1f mm")
+            ax.clabel(cs, fontsize=7, fmt=lambda v: f"{v:.2g} mm")    # 2 significant digits: cages of µm read too
             from matplotlib.lines import Line2D
             handles.append(Line2D([], [], color="k", lw=0.7, label="escape clearance (mm)"))
         handles += _mark_rows(ax, rows, dims, (sx, sy))
