@@ -96,7 +96,7 @@ def _within(value, bounds):
 SUPPORTED_SHAPES = tuple(SHAPES_3D)      # every 3D shape of the library has a certified check
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 LEAK_PATHS = 32          # leak paths refined per round while a cage is being proved (_focus)
-MAX_SAMPLES = 1 << 17     # object samples per evaluation at the finest spacing step (cost and memory cap)
+MAX_SAMPLES = 1 << 17     # object samples (and hand rows) per evaluation at the finest spacing step (cost, memory)
 CAPTURE_UNITS = {"translations": "m^3", "directions": "m^3*sr", "rotations": "m^3*SO(3) fraction"}
 
 
@@ -475,13 +475,18 @@ class _Engine:
         self.skeleton_only = kind == "translations" and shape.skeleton() is not None
         self.geoms = {}
         self.geom0 = self.geom(0)
-        # the finest spacing step: at most spacing_steps, and no more samples than MAX_SAMPLES (boundary
-        # samples grow about 4x per halving, skeleton points 2x)
+        # the finest spacing step: at most spacing_steps, and no more samples, nor hand rows, than
+        # MAX_SAMPLES (boundary samples grow about 4x per halving, skeleton points 2x; the hand rows as
+        # from step 0 to step 1: 2x for skeletons, up to 4x with surface rows)
         grow = 2 if self.geom0.skeleton else 4
         self.step_cap = 0
-        while self.step_cap < spec.spacing_steps and self.geom0.covering_error > 0 \
-                and self.geom0.sample_count * grow ** (self.step_cap + 1) <= MAX_SAMPLES:
-            self.step_cap += 1
+        if self.geom0.covering_error > 0 and spec.spacing_steps > 0:
+            rows = [g.hand_rigid.shape[0] + g.hand_soft.shape[0] for g in (self.geom0, self.geom(1))]
+            grow_rows = min(4.0, max(2.0, rows[1] / rows[0]))
+            while self.step_cap < spec.spacing_steps and max(
+                    self.geom0.sample_count * grow ** (self.step_cap + 1),
+                    rows[0] * grow_rows ** (self.step_cap + 1)) <= MAX_SAMPLES:
+                self.step_cap += 1
         self.bbox = np.asarray(self.geom0.bbox_all, np.float64)
         self.src = np.zeros(0, np.int64)
         self.dst = np.zeros(0, np.int64)
