@@ -107,3 +107,22 @@ def test_feasible_interval_of_a_width_by_pad_sweep():
     np.testing.assert_allclose(lo, [41, 41, 41])
     np.testing.assert_allclose(hi, [43, 47, 51])
     assert ax.get_xlabel() == "pad_thickness (mm)" and ax.get_ylabel() == "width (mm)"
+
+
+def test_verdict_map_contours_skip_unknown_points():
+    """The two-parameter map draws escape-clearance contours only over points with a certain verdict: on a
+    map whose upper rows are unknown, no contour vertex lies beyond the last certain row."""
+    import xarray as xr
+    from cagejax import plot
+    from cagejax.caging import VERDICTS
+    x, y = np.linspace(0, 1, 9), np.linspace(0, 1, 7)
+    X, _ = np.meshgrid(x, y, indexing="ij")
+    ver = np.where(X < 0.5, VERDICTS.index("grasp"), VERDICTS.index("not_caged"))
+    ver[:, 4:] = VERDICTS.index("unknown")
+    esc = (X - 0.5) * 0.002
+    ds = xr.Dataset({"verdict": (("a", "b"), ver), "escape_clearance": (("a", "b"), esc),
+                     "deformation_depth": (("a", "b"), esc)}, coords={"a": x, "b": y})
+    ax = plot.sweep_map(ds)
+    pts = np.concatenate([p.vertices for c in ax.collections if type(c).__name__ in ("QuadContourSet", "ContourSet")
+                          for p in c.get_paths() if len(p.vertices)])
+    assert len(pts) and pts[:, 1].max() <= y[3] + 1e-9
