@@ -218,7 +218,6 @@ def skeleton_samples(skeleton: Parts3D, spacing: float) -> tuple[np.ndarray, flo
 
 ROD_ASPECT = 0.5         # a hand cylinder joins the hand skeleton when radius <= ROD_ASPECT * length
 HAND_SPACING = 0.25      # hand-skeleton spacing as a fraction of the sample spacing (1D: cheap to refine)
-_FAR_RADIUS = -1e30      # radius of the padding row of an empty hand skeleton: its terms are +huge
 HAND_COLUMNS = 6         # a hand row: point (3, hand frame), outer radius, inner radius, covering error (m)
 ROW_COST = 2.0           # a hand row costs about this many sample-part evaluations (measured on CPU)
 
@@ -489,9 +488,9 @@ class Geometry3D:
 
 
 def _hand_rows(rows: np.ndarray) -> np.ndarray:
-    """Hand-skeleton rows padded to the scan block (one far row when there are none)."""
+    """Hand rows padded to the scan block (none: an empty ``[0, 6]`` array, a scan of no steps)."""
     if not len(rows):
-        rows = np.array([[0.0, 0.0, 0.0, _FAR_RADIUS, _FAR_RADIUS, 0.0]])
+        return np.zeros((0, HAND_COLUMNS), np.float32)
     return _padded(np.asarray(rows, np.float64))
 
 
