@@ -482,7 +482,7 @@ class _Engine:
         self.step_cap = 0
         if self.geom0.covering_error > 0 and spec.spacing_steps > 0:
             rows = [g.hand_rigid.shape[0] + g.hand_soft.shape[0] for g in (self.geom0, self.geom(1))]
-            grow_rows = min(4.0, max(2.0, rows[1] / rows[0]))
+            grow_rows = min(4.0, max(2.0, rows[1] / rows[0])) if rows[0] else 2.0
             while self.step_cap < spec.spacing_steps and max(
                     self.geom0.sample_count * grow ** (self.step_cap + 1),
                     rows[0] * grow_rows ** (self.step_cap + 1)) <= MAX_SAMPLES:
