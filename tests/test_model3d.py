@@ -15,7 +15,7 @@ import pytest
 from cagejax.hands3d import HANDS_3D
 from cagejax.shapes3d import SHAPES_3D
 from cagejax.shapes3d.base import DEFAULT_DEVIATION
-from cagejax.sim.model3d import HAND_BODY, build_model_3d
+from cagejax.sim.model3d import HAND_BODY, HAND_TARGET, build_model_3d
 from cagejax.sim.spec import VerifySpec
 from cagejax.spec import ParamError
 from examples3d import SHAPES    # the tests folder is on sys.path
@@ -97,8 +97,13 @@ def test_every_shape_and_hand_loads(hand_name):
         xml, info = build_model_3d(shape, hand, [0.0, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0])
         m, d = _load(xml)
         assert m.nu == actuators == len(info["actuators"]) and m.nmocap == 1
-        assert m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, HAND_BODY)] == 0
-        assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE and m.nq == 7 + actuators
+        assert m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, HAND_TARGET)] == 0
+        # the object and the hand base are free bodies, the base welded to the mocap target
+        hand_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, HAND_BODY)
+        assert m.body_mocapid[hand_body] == -1 and m.body_gravcomp[hand_body] == 1.0
+        assert m.jnt_type[0] == m.jnt_type[1] == mujoco.mjtJoint.mjJNT_FREE and m.nq == 14 + actuators
+        assert m.neq == 1 and m.eq_type[0] == mujoco.mjtEq.mjEQ_WELD
+        np.testing.assert_array_equal(info["qpos_hand"], np.arange(7, 14))
         # the decomposition's deviation as the shape states it; mass from the exact volume
         assert info["deviation"] == shape.decomposition(DEFAULT_DEVIATION).deviation
         assert info["hand_deviation"] <= DEFAULT_DEVIATION
@@ -292,11 +297,11 @@ def test_sphere_escapes_the_open_shell_along_the_hole_axis():
 
 
 def test_soft_pad_sinks_by_the_foam_model():
-    """A 0.16 kg cuboid resting on a soft pad 6 mm thick on a rigid plate is in equilibrium where it
-    has sunk by its weight over the pad's face stiffness (pad_modulus · pad_area / t = 1000 N/m:
-    1.6 mm): its vertical acceleration at rest changes sign between 0.9 and 1.1 times that sink; a
-    ball (one contact point instead of a face's four) at four times it. Static, so the check does not
-    depend on the pads' damping (MuJoCo's constant-impedance pad settles slowly)."""
+    """A 0.16 kg cuboid resting on a soft pad 6 mm thick on a rigid plate comes to rest where it has
+    sunk by its weight over the pad's face stiffness (pad_modulus · pad_area / t = 1000 N/m: 1.6 mm);
+    a ball (one contact point instead of a face's four) at four times it. Sunk relative to the hand
+    base (a free body welded to its mocap target, which gives way by about a micrometre); 6 s of
+    classic MuJoCo, over five of the heavily damped pad's time constants (c/k about 1 s)."""
     t = 0.006
     hand = HANDS_3D["primitives"].from_params(
         {"rigid": [{"box": {"center": [0, 0, -0.005], "half_size": [0.05, 0.05, 0.005]}}],
@@ -310,31 +315,32 @@ def test_soft_pad_sinks_by_the_foam_model():
         expected = info["weight"] / info["pad_stiffness"]["soft_box0"] * 4 / points
         assert 1e-3 < expected < t
         m, d = _load(xml)
-        acc = []
-        for f in (0.9, 1.1):
-            mujoco.mj_resetDataKeyframe(m, d, 0)
-            d.qpos[info["qpos_object"][2]] = t + half - f * expected
-            mujoco.mj_forward(m, d)
-            assert d.ncon == points
-            acc.append(d.qacc[info["qvel_object"][2]])
-        assert acc[0] < 0 < acc[1], acc
+        _run(m, d, 3000)
+        assert d.ncon == points
+        sink = t + half - (d.qpos[info["qpos_object"][2]] - d.qpos[info["qpos_hand"][2]])
+        assert sink == pytest.approx(expected, rel=0.02), (sink, expected)
+        assert abs(d.qpos[info["qpos_hand"][2]]) < 1e-5          # the weld holds the hand
+        assert np.linalg.norm(d.qvel[info["qvel_object"]]) < 1e-3
 
 
-def test_the_mocap_base_carries_the_whole_hand():
-    """Moving and turning the mocap base moves every hand body rigidly (the protocol's "gripper moved
-    at random"); the object is not attached."""
+def test_the_mocap_target_carries_the_whole_hand():
+    """Moving and turning the mocap target moves every hand body rigidly (the protocol's "gripper moved
+    at random"): the hand base, welded to it, follows it within 0.1 mm once it has settled, and the
+    fingers with it; the object is not attached."""
     hand = HANDS_3D["u_gripper"].from_params({"width": 0.06})
-    xml, info = build_model_3d(SHAPES_3D["sphere"].from_params({"radius": 0.01}), hand, [0, 0, -0.05], [1, 0, 0, 0])
+    xml, info = build_model_3d(SHAPES_3D["sphere"].from_params({"radius": 0.01}), hand, [0, 0, 1.0], [1, 0, 0, 0],
+                               gravity_direction=None)
     m, d = _load(xml)
     before = d.xpos.copy()
     shift, quat = np.array([0.01, -0.02, 0.03]), np.array([math.cos(0.3), 0, 0, math.sin(0.3)])
     d.mocap_pos[0], d.mocap_quat[0] = shift, quat
-    mujoco.mj_forward(m, d)
+    _run(m, d, 150)
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, quat)
     for name in ("hand", "finger_right", "finger_left"):
         b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
-        np.testing.assert_allclose(d.xpos[b], rot.reshape(3, 3) @ before[b] + shift, atol=1e-12)
+        np.testing.assert_allclose(d.xpos[b], rot.reshape(3, 3) @ before[b] + shift, atol=1e-4)
+    np.testing.assert_allclose(d.qpos[info["qpos_hand"]], [*shift, *quat], atol=1e-4)
     obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
     np.testing.assert_allclose(d.xpos[obj], before[obj], atol=1e-12)
 

@@ -55,16 +55,54 @@ def test_fig15_sphere_grasp_in_classic_mujoco():
 
 
 def test_fig15_opened_is_not_caged_and_falls_out():
-    """At 96 mm the ball drops out between the prongs under gravity along −z (the fingers' direction)
-    within the 1 s drop."""
+    """At 96 mm the ball drops out between the prongs under gravity along −z (the fingers' direction):
+    it slides through the prongs' foam and has left the hand (no point of it in the hand's box) after
+    about 1.1 s of a 1.5 s drop."""
     open_ = load_scene(FIG15, ["hand.params.width=0.096"])
-    spec = VerifySpec(backend="mujoco", tests=("drop",), recovery_time=0.1, recovery_periods=0.0)
+    spec = VerifySpec(backend="mujoco", tests=("drop",), drop_time=1.5, recovery_time=0.1, recovery_periods=0.0)
     rows = verify([open_], spec)
     assert rows[5]["status"] == "escaped" and np.allclose(rows[5]["direction_vector"], [0, 0, -1]), rows[5]
     assert rows[5]["escape_time"] < spec.drop_time
     assert not any(r["status"] == "escaped" for r in rows[:5])
     conf = confusion(["not_caged"], rows)
     assert conf["cage_agreement"] == 1.0 and conf["not_caged_escaped"] == 1
+
+
+def test_fig13_dumbbell_stays_linked_under_the_random_moves():
+    """Fig. 13's dumbbell hooked through the U gripper's slot, moved along the three random paths
+    (5 cm, up to 90° per 0.5 s segment) and shaken: it never escapes, and in the first path (the one
+    the kinematic hand base of the earlier model lost it in) the object is never faster than 1 m/s
+    (the hand's own points move up to about 0.5 m/s), no rigid contact is deeper than 0.5 mm and the
+    U fingers' slides stay within 1 mm of their targets. With a mocap base carrying the rods directly
+    (no velocity in the contacts) the rods sank 4.1 mm into the bar, the slides opened 3.4 mm and the
+    bar left through the prong tips' gap, then fell at up to 11 m/s under its weight."""
+    import mujoco
+
+    from cagejax.sim.verify import prepare_simulations
+    scene = load_scene("configs/fig13_dumbbell_u_gripper.yaml")
+    spec = VerifySpec(backend="mujoco", tests=("move",))
+    models, infos, _, env, _ = prepare_simulations([scene], spec)
+    m, info = models[0], infos[0]
+    e = {k: v[:1] for k, v in env.items()}
+    d = mujoco.MjData(m)
+    d.qpos[:] = e["qpos0"][0]
+    rigid = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in info["rigid_geoms"]}
+    speed = depth = slide = 0.0
+    for _ in range(int(np.ceil(e["t_end"][0] / spec.dt))):
+        inp = protocol.inputs(np.array([d.time]), e, spec, np)
+        d.ctrl[:] = inp["ctrl"][0]
+        d.xfrc_applied[info["object_body_id"], :3] = inp["force"][0]
+        d.mocap_pos[0], d.mocap_quat[0] = inp["mocap_pos"][0], inp["mocap_quat"][0]
+        mujoco.mj_step(m, d)
+        speed = max(speed, float(np.linalg.norm(d.qvel[info["qvel_object"][:3]])))
+        depth = max([depth] + [-c.dist for c in d.contact[:d.ncon] if c.geom1 in rigid or c.geom2 in rigid])
+        if d.time > e["t0"][0]:
+            slide = max(slide, float(np.abs(d.qpos[info["qpos_joints"]] - info["ctrl_closed"]).max()))
+    assert np.all(np.isfinite(d.qpos))
+    assert speed < 1.0 and depth < 5e-4 and slide < 1e-3, (speed, depth, slide)
+    rows = verify([scene], spec.replace(tests=("shake", "move")))
+    assert all(r["status"] in ("held", "squeezed") for r in rows), rows
+    assert max(r["max_displacement"] for r in rows) < 0.02, rows
 
 
 def test_solid_cylinder_in_the_four_finger_u_gripper_holds_under_its_weight():

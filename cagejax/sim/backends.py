@@ -63,6 +63,7 @@ def _sorted_by_duration(env):
 
 def _layout(info) -> dict:
     keys = ("qpos_object", "qpos_anchor", "qvel_object") if "qpos_anchor" in info else ("qpos_object", "qvel_object")
+    keys += ("qpos_hand",) if "qpos_hand" in info else ()
     return {k: np.asarray(info[k]) for k in keys}
 
 
@@ -80,9 +81,9 @@ def soft_press_depth(mj_models: list, infos: list[dict], env: dict, final_qpos, 
     the largest penetration ``-dist`` of a contact between a soft geom (``info["soft_geoms"]``) and an
     object geom (``info["object_geoms"]``), 0 where none touches (always for a hand without soft
     parts), NaN for a non-finite state. ``final_qpos[B, nq]`` is the
-    protocol's ``final_qpos`` (:func:`cagejax.sim.protocol.initial_stats`); in 3D the mocap base is
-    put at its pose then (:func:`cagejax.sim.protocol.hand_pose_3d` at ``t_end``: at rest during the
-    recovery). Positions only, so the same classic-MuJoCo collision measures both backends' states; a
+    protocol's ``final_qpos`` (:func:`cagejax.sim.protocol.initial_stats`); in 3D the hand base's
+    pose is in ``final_qpos``, and its mocap target is put at the path's pose then
+    (:func:`cagejax.sim.protocol.hand_pose_3d` at ``t_end``: at rest during the recovery). Positions only, so the same classic-MuJoCo collision measures both backends' states; a
     soft contact's normal force is ``k`` times its penetration (the linear foam model, docs/physics.md)."""
     import mujoco
     qpos = np.asarray(final_qpos, np.float64)
@@ -237,7 +238,7 @@ def _mjx_block_fn(treedef, var_pos: tuple, n_steps: int, layout_key, spec: Verif
             force = inp["force"]
             xfrc = d.xfrc_applied.at[:, body_id, :force.shape[-1]].set(force.astype(d.xfrc_applied.dtype))
             d = d.replace(ctrl=inp["ctrl"].astype(d.ctrl.dtype), xfrc_applied=xfrc)
-            if "mocap_pos" in inp:              # 3D: the hand base (one mocap body)
+            if "mocap_pos" in inp:              # 3D: the hand base's target (one mocap body)
                 d = d.replace(mocap_pos=inp["mocap_pos"][:, None, :].astype(d.mocap_pos.dtype),
                               mocap_quat=inp["mocap_quat"][:, None, :].astype(d.mocap_quat.dtype))
             d = step(var, d)
@@ -338,7 +339,7 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
 def run_mujoco(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
                on_chunk: Callable | None = None) -> list[dict]:
     """Outcomes of every environment with classic MuJoCo (``mujoco.rollout``, ``spec.threads``). The
-    inputs of every step (controls, the force on the object, in 3D the mocap base's pose) are
+    inputs of every step (controls, the force on the object, in 3D the pose of the hand base's mocap target) are
     precomputed from :func:`cagejax.sim.protocol.inputs` and passed as ``rollout``'s control."""
     import mujoco
     from mujoco import rollout
@@ -382,7 +383,7 @@ def run_mujoco(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
                 inp = protocol.inputs(t, e, spec, np)
                 control[:, i, :nu] = inp["ctrl"]
                 control[:, i, nu + 6 * body_id: nu + 6 * body_id + dim] = inp["force"]
-                if dim == 3:                                    # one mocap body: the hand base
+                if dim == 3:                                    # one mocap body: the hand base's target
                     control[:, i, mocap:mocap + 3] = inp["mocap_pos"]
                     control[:, i, mocap + 3 * nmocap:mocap + 3 * nmocap + 4] = inp["mocap_quat"]
             state, _ = runner.rollout(models, datas, init, control, control_spec=ctrl_spec)

@@ -14,8 +14,18 @@ numerics ``max_contact_points`` / ``max_geom_pairs`` are written as for 2D scene
   shape's SDF on a grid, then scaled to that mass: MuJoCo's own inertia from geoms counts every overlap
   of the pieces twice (the capsule polygon of a torus 3 cm × 8 mm is 1.74 times as heavy as the torus,
   the dumbbell's bar through its balls 1.09), so the body gets an explicit ``<inertial>``.
-- **Hand**: the hand base is a mocap body ``hand`` at the origin (a protocol moves the whole hand by
-  ``data.mocap_pos`` / ``data.mocap_quat``). Parts that the family does not move stay in it (the
+- **Hand**: the hand base is a free body ``hand`` at the origin, welded (an equality constraint,
+  ``solref (spec.base_timeconst, 1)``, impedance 0.99) to the mocap body ``hand_target``; a protocol
+  moves the whole hand by moving the target (``data.mocap_pos`` / ``data.mocap_quat``) and the base
+  follows it like a gripper on a stiff arm (a critically damped 42 Hz follower at 4 ms: the path
+  delayed by about 8 ms). A mocap body carrying the hand's geoms directly would be teleported: MuJoCo
+  gives it no velocity, so the contacts' damping and friction would act on the object's velocity in
+  the world instead of relative to the moving hand, and the rods would sink millimetres into the
+  object (docs/physics.md). The base carries ``BASE_ARMATURE_RATIO`` × the object's mass as
+  armature on its six degrees of freedom (kg on the translations, kg m² on the rotations: the arm's
+  reflected inertia), so that contacts barely move it and MuJoCo's inverse weights of the hand's
+  bodies, from which the foam's contact parameters are computed, are those of a hand held in place
+  (as for a fixed hand); ``gravcomp`` cancels its own weight. Parts that the family does not move stay in it (the
   palms, the finger hand's first links, the U gripper's straight side fingers, every part of a
   ``primitives`` hand or of any other family, which is then a fixed hand).
 
@@ -70,7 +80,9 @@ SERVO_HZ = 40.0            # servo bandwidth of the finger joints and the U grip
 LINK_DENSITY = 2200.0      # finger hand links (kg/m³): an RC servo, ~40 g in 36 x 20 x 25 mm
 ROD_DENSITY = 7850.0       # U gripper rods (kg/m³): steel
 FOAM_DENSITY = 30.0        # soft parts (kg/m³): urethane foam
-HAND_BODY = "hand"         # the mocap body of the hand base
+HAND_BODY = "hand"         # the hand base: a free body welded to HAND_TARGET
+HAND_TARGET = "hand_target"  # the mocap body the protocol moves along the hand's path (no geoms)
+BASE_ARMATURE_RATIO = 1000.0  # the hand base's armature / the object's mass (the arm's reflected inertia)
 
 _KINDS = ("boxes", "spheres", "capsules", "cylinders", "tori")
 _SINGULAR = {"boxes": "box", "spheres": "sphere", "capsules": "capsule", "cylinders": "cylinder", "tori": "torus"}
@@ -308,7 +320,7 @@ class _Body:
 
 def _hand_bodies(hand, open_factor: float):
     """The movable bodies of a family and ``owner(which, kind, index) -> body name`` (which: "rigid" or
-    "soft"); parts not claimed stay in the mocap base."""
+    "soft"); parts not claimed stay in the hand base."""
     bodies = [_Body(HAND_BODY, "world", Frame.identity(), density=LINK_DENSITY)]
     owner = {}
     if hand.name == "finger_hand":
@@ -380,13 +392,14 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
     ``info`` (SI units): ``deviation`` (m, the object's decomposition, as the shape states it),
     ``hand_deviation`` (m, the hand's geoms vs its parts), ``mass`` (kg), ``volume`` (m³), ``com``,
     ``inertia`` (object frame), ``weight`` (N), ``object_body`` / ``object_geoms``, ``hand_body`` (the
-    mocap body), ``rigid_geoms``, ``soft_geoms``, ``soft_thickness`` (m: the largest soft part's
+    hand base, a free body) / ``hand_target`` (the mocap body it is welded to), ``qpos_hand`` /
+    ``qvel_hand`` (its free joint's indices: x y z qw qx qy qz / 6 velocities), ``rigid_geoms``, ``soft_geoms``, ``soft_thickness`` (m: the largest soft part's
     thickness, 0 without soft parts) and ``soft_thicknesses`` (geom → m), ``pad_solref`` (soft geom →
     ``(S, D)``, written ``solref="−S −D"``), ``pad_stiffness`` (N/m per face contact, geom →),
     ``joints`` / ``actuators`` (names, in ctrl order), ``ctrl_closed`` (the targets holding the given
     hand: rad for hinges, m for slides), ``ctrl_open`` (the family's open configuration: angles divided
     by ``spec.open_factor``, slides ``(open_factor − 1)·width/2`` apart), ``kp`` / ``joint_damping``,
-    ``qpos0`` (the object's pose then the joints' values), ``qpos_object`` (indices of x y z qw qx qy
+    ``qpos0`` (the object's pose, the hand base's, then the joints' values), ``qpos_object`` (indices of x y z qw qx qy
     qz), ``qvel_object``, ``qpos_joints``, ``object_pose`` ``(pos, quat)``, ``region`` (the hand parts'
     bounding box, hand frame), ``circumradius``, ``hold_tolerance``, ``soft_time_constant`` (s),
     ``recovery_time`` (s), ``family``. The XML has a keyframe ``grasp`` (``qpos0``, ``ctrl_closed``)."""
@@ -430,6 +443,8 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
                 if which == "soft":
                     soft_t[name] = thick[(kind, i)]
 
+    base_armature = BASE_ARMATURE_RATIO * mp["mass"]
+
     def xml_text(kp: dict, damping: dict, solref: dict) -> tuple[str, list]:
         assets = []
         obj = [f'<body name="object" pos="{_num(*pos)}" quat="{_num(*quat)}">',
@@ -447,9 +462,11 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
         def body_xml(b: _Body, indent: str) -> list[str]:
             parent = by_name[b.parent].frame if b.parent in by_name else Frame.identity()
             rel = b.frame.relative_to(parent)
-            head = (f'<body name="{b.name}" mocap="true">' if b.name == HAND_BODY else
-                    f'<body name="{b.name}" pos="{_num(*rel.pos)}" quat="{_num(*rel.quat)}">')
-            lines = [indent + head]
+            if b.name == HAND_BODY:           # a free body, weightless (its arm carries it)
+                lines = [indent + f'<body name="{b.name}" gravcomp="1">',
+                         indent + f'  <joint name="{b.name}" type="free" armature="{_num(base_armature)}"/>']
+            else:
+                lines = [indent + f'<body name="{b.name}" pos="{_num(*rel.pos)}" quat="{_num(*rel.quat)}">']
             if b.joint is not None:
                 j = b.joint
                 lines.append(indent + f'  <joint name="{j["name"]}" type="{j["type"]}" axis="{_num(*j["axis"])}" '
@@ -487,7 +504,12 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
             f'rgba="0.9 0.62 0.0 0.5"/></default>',
             '  </default>',
             '  <asset>', *["    " + a for a in assets], '  </asset>',
-            '  <worldbody>', *["    " + s for s in obj], *["    " + s for s in hand_lines], '  </worldbody>',
+            '  <worldbody>', *["    " + s for s in obj], *["    " + s for s in hand_lines],
+            f'    <body name="{HAND_TARGET}" mocap="true"/>', '  </worldbody>',
+            '  <equality>',
+            f'    <weld name="{HAND_BODY}" body1="{HAND_BODY}" body2="{HAND_TARGET}" relpose="0 0 0 1 0 0 0" '
+            f'solref="{_num(spec.base_timeconst, 1)}" solimp="0.99 0.99 0.001"/>',
+            '  </equality>',
             '  <actuator>', *["    " + a for a in act], '  </actuator>',
             '</mujoco>'])
         return text, obj_names
@@ -525,6 +547,8 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
                             for j in joints], int)
     fj = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_JOINT, "object")
     qa, va = int(mjm.jnt_qposadr[fj]), int(mjm.jnt_dofadr[fj])
+    hj = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_JOINT, HAND_BODY)
+    ha, hv = int(mjm.jnt_qposadr[hj]), int(mjm.jnt_dofadr[hj])
     qpos0 = np.array(mjm.qpos0, np.float64)
     ctrl_closed = np.array([next(b.joint["ref"] for b in bodies if b.joint and b.joint["name"] == j) for j in joints])
     ctrl_open = np.array([next(b.joint["open"] for b in bodies if b.joint and b.joint["name"] == j) for j in joints])
@@ -553,6 +577,7 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
         "joints": joints, "actuators": joints, "ctrl_closed": ctrl_closed, "ctrl_open": ctrl_open,
         "kp": kp, "joint_damping": damping,
         "qpos0": qpos0, "qpos_object": np.arange(qa, qa + 7), "qvel_object": np.arange(va, va + 6),
+        "qpos_hand": np.arange(ha, ha + 7), "qvel_hand": np.arange(hv, hv + 6), "hand_target": HAND_TARGET,
         "qpos_joints": qpos_joints, "object_pose": (pos, quat),
         "region": region, "circumradius": float(shape.circumradius()),
         "hold_tolerance": spec.hold_tolerance(t_soft, float(shape.circumradius())),

@@ -2,14 +2,14 @@
 
 An *environment* is one candidate × test × direction. Its parameters (:func:`environments`) are plain
 arrays; :func:`inputs` gives the actuator targets, the external force on the object and (3D) the pose
-of the hand's mocap base at time ``t``, and :func:`update` folds one simulated state into the running
+of the hand base's mocap target at time ``t``, and :func:`update` folds one simulated state into the running
 outcome. Both take the array module ``xp`` (``numpy`` for classic MuJoCo, ``jax.numpy`` for MJX), so
 the two backends run the same formulas. All arrays carry a leading batch axis (environments). SI
 units throughout.
 
 One protocol for 2D and 3D scenes: the dimension comes from the models' ``info["dimension"]`` (2 when
 absent) and only three things depend on it: the load directions (:func:`test_vectors`), how the hand
-is driven (2D: anchors on actuated slides, :func:`controls`; 3D: joint servos plus a mocap base,
+is driven (2D: anchors on actuated slides, :func:`controls`; 3D: joint servos plus a base welded to a mocap target,
 :func:`controls_3d`) and how the object's pose relative to the hand and its rotation are measured
 (:func:`pose_in_hand`, :func:`rotation_between`). Timing, loads, recovery, the tracked measures and
 the classification (:func:`update`, :func:`outcome`) are shared.
@@ -135,7 +135,11 @@ def environments(infos: list[dict], tests: tuple[str, ...], spec: VerifySpec) ->
     external force on the object during the load phase), ``shake`` (m, the shake's amplitude vector,
     hand frame), ``t0`` / ``t_load_end`` / ``t_end`` (s: start of the test, end of its load phase, end
     of the recovery that follows), ``hold_distance`` (m) / ``hold_angle`` (rad) (the scene's hold
-    tolerance, :meth:`VerifySpec.hold_tolerance`), ``region`` (the hand's box, hand frame). 2D also:
+    tolerance, :meth:`VerifySpec.hold_tolerance`), ``region`` (hand frame: 2D the hand's box; 3D the
+    hand's box grown by the object's circumradius on every side, the box the origin of an object that
+    has a point in the hand's box lies in: a caged object always meets the hand's convex hull, so an
+    origin outside it has escaped, while one outside the hand's box alone need not have: fig. 13's
+    dumbbell resting with a ball between the rods has its origin 0.1 mm inside it). 2D also:
     ``transport`` (1 or 0), ``anchor_closed``, ``anchor_open``, ``finger_open``. 3D also:
     ``ctrl_closed`` / ``ctrl_open`` (joint targets), ``move`` (1 or 0) with ``move_pos`` /
     ``move_rot`` (the path's waypoints, :func:`move_paths`), ``sym_kind`` / ``sym_group`` (the
@@ -201,6 +205,10 @@ def environments(infos: list[dict], tests: tuple[str, ...], spec: VerifySpec) ->
     for k in per_model:
         env[k] = np.stack([np.asarray(infos[m][k], np.float64) for m in env["model"]]).astype(np.float64)
     if dim == 3:
+        # a caged object always meets the hand's convex hull, so its origin stays within its
+        # circumradius of the hand's box; only beyond that is no point of it in the box
+        reach = np.array([float(infos[m]["circumradius"]) for m in env["model"]])
+        env["region"] = env["region"] + np.array([-1.0, 1.0])[None, :, None] * reach[:, None, None]
         syms = [_symmetry(info.get("symmetry")) for info in infos]
         g = max(len(grp) for _, grp in syms)
         pad = [np.concatenate([grp, np.repeat(grp[:1], g - len(grp), 0)]) for _, grp in syms]
@@ -267,7 +275,8 @@ def _qrotate(q, v, xp):
 
 
 def hand_pose_3d(t, env: dict, spec: VerifySpec, xp):
-    """Pose of the hand's mocap base at times ``t[B]`` (s): ``(pos[B, 3] m, quat[B, 4])`` in the world
+    """Pose of the hand's path (the mocap target the hand base is welded to, which follows it about
+    8 ms behind, see :mod:`cagejax.sim.model3d`) at times ``t[B]`` (s): ``(pos[B, 3] m, quat[B, 4])`` in the world
     (= the hand frame at the start). Shake: ``shake · sin(2π f τ)`` during the load phase, frozen where
     it ended afterwards; move: minimum-jerk segments of ``move_segment_time`` s between the path's
     waypoints (position and rotation vector interpolated), then at rest on the last one; otherwise at
@@ -292,7 +301,7 @@ def controls_3d(t, env: dict, spec: VerifySpec, xp) -> dict:
     """Inputs of 3D environments at times ``t[B]`` (see :func:`inputs`): ``ctrl[B, nu]`` the joint
     targets (rad / m) going from ``ctrl_open`` to ``ctrl_closed`` in ``close_time`` (minimum jerk), then
     held; ``force[B, 3]`` (N, world) the load from ``t0`` to ``t_load_end``; ``mocap_pos`` /
-    ``mocap_quat`` the hand base (:func:`hand_pose_3d`)."""
+    ``mocap_quat`` the hand base's target (:func:`hand_pose_3d`)."""
     o = 1.0 - _minjerk(t / spec.close_time, xp)
     ctrl = env["ctrl_closed"] + o[:, None] * (env["ctrl_open"] - env["ctrl_closed"])
     tau = t - env["t0"]
@@ -362,11 +371,18 @@ def hand_frame(anchor_pos, anchor_closed, xp):
 
 def pose_in_hand(t, qpos, env: dict, layout: dict, spec: VerifySpec, xp):
     """The object's pose relative to the hand after the step that ended at ``t``: ``(p[B, D] m, r[B, R])``.
-    2D: the hand frame fitted to the anchors (:func:`hand_frame`), ``r`` = [θ]; 3D: the mocap base's
-    pose during that step (:func:`hand_pose_3d` at ``t − dt``), ``r`` the object's quaternion in it."""
+    2D: the hand frame fitted to the anchors (:func:`hand_frame`), ``r`` = [θ]; 3D: the hand base's pose
+    in ``qpos`` (``layout["qpos_hand"]``, the free body welded to the path), or, for a model without
+    it, the path's pose during that step (:func:`hand_pose_3d` at ``t − dt``); ``r`` the object's
+    quaternion in it."""
     ob = layout["qpos_object"]
     if dimension_of(env) == 3:
-        hpos, hquat = hand_pose_3d(t - spec.dt, env, spec, xp)
+        if "qpos_hand" in layout:                          # the hand base's own pose (a free body)
+            hq = layout["qpos_hand"]
+            hpos, hquat = qpos[:, hq[:3]], qpos[:, hq[3:7]]
+            hquat = hquat / xp.sqrt(xp.sum(hquat * hquat, -1, keepdims=True))
+        else:                                              # a kinematic base: the path itself
+            hpos, hquat = hand_pose_3d(t - spec.dt, env, spec, xp)
         inv = _qconj(hquat, xp)
         p = _qrotate(inv, qpos[:, ob[:3]] - hpos, xp)
         q = qpos[:, ob[3:7]]
@@ -398,7 +414,8 @@ def rotation_between(ref, r, env: dict, xp):
 
 def update(stats: dict, t, qpos, qvel, env: dict, layout: dict, spec: VerifySpec, xp) -> dict:
     """Fold the state after a step (time ``t[B]``, ``qpos[B, nq]``, ``qvel[B, nv]``) into ``stats``.
-    ``layout`` holds the qpos / qvel indices (``qpos_object``, ``qvel_object``; 2D ``qpos_anchor``).
+    ``layout`` holds the qpos / qvel indices (``qpos_object``, ``qvel_object``; 2D ``qpos_anchor``;
+    3D ``qpos_hand``).
 
     Tracked from the test's start to the end of its recovery: the largest displacement / rotation
     from the reference pose (the first in-test state; rotations up to the object's symmetries,

@@ -98,6 +98,10 @@ class VerifySpec:
     Model: 2D scenes are planar; parts are prisms ``thickness`` (m) thick along z (the hand's
     ``2·thickness``, so every contact is on side faces), object density ``density`` (kg/m³).
     Timestep ``dt`` (s). Rigid geoms: solref ``(rigid_timeconst, 1)``, friction ``rigid_friction``.
+    3D: the hand base is a free body welded to the moved mocap target with solref
+    ``(base_timeconst, 1)`` (s; at least ``2 dt``, MuJoCo's floor), a critically damped follower
+    (42 Hz at the default 4 ms) that lags the path by about ``2 base_timeconst``
+    (:mod:`cagejax.sim.model3d`).
     Soft geoms (pads, foam) are linear springs with a mass-independent stiffness (see
     :mod:`cagejax.sim.model`): a foam of effective compressive modulus ``pad_modulus`` (Pa) pressed
     over a contact patch ``pad_area`` (m²) of a pad ``t`` thick (the hand's pad / foam thickness, m)
@@ -180,6 +184,7 @@ class VerifySpec:
     cone: str = "pyramidal"
     impratio: float = 1.0
     rigid_timeconst: float = 0.004
+    base_timeconst: float = 0.004
     rigid_friction: float = 0.5
     soft_friction: float = 1.0
     floor_friction: float = 0.3
@@ -227,7 +232,7 @@ _POSITIVE = {"gravity", "close_time", "drop_time", "push_factor", "push_time", "
              "shake_frequency", "shake_time", "transport_time", "move_segment_time", "hold_distance", "hold_angle", "hold_size_fraction",
              "squeeze_depth", "squeeze_fraction",
              "unstable_speed",
-             "dt", "softness", "impratio", "solver_tolerance", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "thickness", "density"}
+             "dt", "softness", "impratio", "solver_tolerance", "pad_modulus", "pad_area", "pad_damping", "rigid_timeconst", "base_timeconst", "thickness", "density"}
 _NONNEG = {"settle_time", "recovery_time", "recovery_periods", "transport_distance", "transport_hold", "rigid_friction", "soft_friction",
            "move_distance", "move_hold",
            "floor_friction"}
