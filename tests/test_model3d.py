@@ -345,6 +345,28 @@ def test_the_mocap_target_carries_the_whole_hand():
     np.testing.assert_allclose(d.xpos[obj], before[obj], atol=1e-12)
 
 
+def test_the_hand_base_moves_with_the_velocity_of_its_path():
+    """The target moved along x at 0.3 m/s (a new pose every step, as the protocol moves it): the
+    base follows at that velocity, so the contacts see the hand's motion (a mocap body carrying the
+    geoms would have none: MuJoCo gives mocap bodies no velocity), and lags the path by about
+    2 × base_timeconst × the speed (2.4 mm here, 8 ms): the weld's critically damped follower at
+    2 ms steps, with the target set to the path's pose when each step starts."""
+    hand = HANDS_3D["u_gripper"].from_params({"width": 0.06})
+    spec = VerifySpec()
+    xml, info = build_model_3d(SHAPES_3D["sphere"].from_params({"radius": 0.01}), hand, [0, 0, 1.0], [1, 0, 0, 0],
+                               spec, gravity_direction=None)
+    m, d = _load(xml)
+    v = 0.3
+    for _ in range(150):
+        d.mocap_pos[0] = [v * d.time, 0.0, 0.0]          # the path's pose when the step starts
+        mujoco.mj_step(m, d)
+    np.testing.assert_allclose(d.qvel[info["qvel_hand"]], [v, 0, 0, 0, 0, 0], atol=1e-3 * v)
+    lag = v * d.time - d.qpos[info["qpos_hand"][0]]
+    assert lag == pytest.approx(2 * spec.base_timeconst * v, rel=0.05)
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "finger_right")
+    assert d.cvel[b][3:] == pytest.approx([v, 0, 0], abs=1e-3 * v)      # the fingers move with it
+
+
 def _model_object_pieces(m, d, pos, rot):
     """The compiled model's object geoms (MuJoCo's own sizes, positions and convex-hull vertices) as
     reference pieces in the object frame (``pos`` / ``rot``: the object body's pose)."""
