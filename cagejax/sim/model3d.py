@@ -17,7 +17,7 @@ numerics ``max_contact_points`` / ``max_geom_pairs`` are written as for 2D scene
 - **Hand**: the hand base is a free body ``hand`` at the origin, welded (an equality constraint,
   ``solref (spec.base_timeconst, 1)``, impedance 0.99) to the mocap body ``hand_target``; a protocol
   moves the whole hand by moving the target (``data.mocap_pos`` / ``data.mocap_quat``) and the base
-  follows it like a gripper on a stiff arm (a critically damped 42 Hz follower at 4 ms: the path
+  follows it like a gripper on a stiff arm (a critically damped 40 Hz follower at 4 ms: the path
   delayed by about 8 ms). A mocap body carrying the hand's geoms directly would be teleported: MuJoCo
   gives it no velocity, so the contacts' damping and friction would act on the object's velocity in
   the world instead of relative to the moving hand, and the rods would sink millimetres into the

@@ -100,7 +100,7 @@ class VerifySpec:
     Timestep ``dt`` (s). Rigid geoms: solref ``(rigid_timeconst, 1)``, friction ``rigid_friction``.
     3D: the hand base is a free body welded to the moved mocap target with solref
     ``(base_timeconst, 1)`` (s; at least ``2 dt``, MuJoCo's floor), a critically damped follower
-    (42 Hz at the default 4 ms) that lags the path by about ``2 base_timeconst``
+    (40 Hz at the default 4 ms: 1 / (2π · 0.99 · base_timeconst)) that lags the path by about ``2 base_timeconst``
     (:mod:`cagejax.sim.model3d`).
     Soft geoms (pads, foam) are linear springs with a mass-independent stiffness (see
     :mod:`cagejax.sim.model`): a foam of effective compressive modulus ``pad_modulus`` (Pa) pressed
