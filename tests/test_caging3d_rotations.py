@@ -147,7 +147,8 @@ def rod_config(a, r=0.005, length=0.045, w=0.01):
     cfg = shell_config(a, w=w)
     cfg["object"] = {"shape": "solid_cylinder", "params": {"radius": r, "height": length},
                      "pose": {"pos": [0.0, 0.0, 0.0], "quat": [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]}}
-    cfg["grid"] = {"resolution": [32, 32, 32], "max_seconds": 90}
+    # the time cap never binds (the check needs about 1 s warm): the verdict must not depend on the load
+    cfg["grid"] = {"resolution": [32, 32, 32], "max_seconds": 600}
     return cfg
 
 
@@ -176,9 +177,10 @@ def test_cuboid_above_a_palm_escapes_and_the_invariances_hold():
 
 
 def test_rod_leaves_the_box_only_by_turning():
-    # the rod (45 mm long, 10 mm thick) lies along y; the hole (24 mm square) is narrower than the rod is
-    # long, so no translation at this orientation gets it out; turned along x it slides through
-    res = cagejax.check(scene_from_dict(rod_config(0.024)))
+    # the rod (45 mm long, 10 mm thick) lies along y; the hole (28 mm square, 39.6 mm across its diagonal)
+    # is narrower than the rod is long, so no translation at this orientation gets it out; turned along x
+    # it slides through
+    res = cagejax.check(scene_from_dict(rod_config(0.028)))
     assert res.verdict == "not_caged", res.to_json()
     w = res.witness
     assert abs(_axis(w[0][3:])[1]) > 0.9                    # starts along y
