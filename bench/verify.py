@@ -13,9 +13,10 @@ is a median over ``--repeats`` warm runs. Never a timed assertion.
 
 3D workload (``--case 3d``): a ring (torus, tube 18 mm on a 16 mm centre circle) lying flat in the
 four-finger U gripper (the fig. 15 ring scene), 16 widths from 60 to 62 mm × the shake of the hand base
-(which moves the mocap base: the 3D protocol's inputs all change every step) along ``batch / 16``
-random directions = ``batch`` environments in one chunk of that size, close 0.3 s + settle 0.1 s +
-``--seconds`` of shake, no recovery. Env-steps/s of classic MuJoCo (2 threads) and MJX at each batch,
+(a free body welded to a mocap target that the protocol moves: the 3D protocol's inputs, the target's
+pose among them, all change every step) along ``batch / 16`` random directions = ``batch``
+environments in one chunk of that size, close 0.3 s + settle 0.1 s + ``--seconds`` of shake, no
+recovery. Env-steps/s of classic MuJoCo (2 threads) and MJX at each batch,
 MJX's compile (its first call minus a warm one, in this process: the persistent cache may hold it)
 and the pass/fail agreement.
 """
