@@ -82,7 +82,7 @@ def simulate_trajectory(scene, spec, test: str = "drop", direction: int = 0, fra
         d.ctrl[:] = inp["ctrl"][0]
         d.xfrc_applied[:] = 0
         d.xfrc_applied[info["object_body_id"], :inp["force"].shape[1]] = inp["force"][0]
-        if "mocap_pos" in inp:                  # 3D: the hand's mocap base
+        if "mocap_pos" in inp:                  # 3D: the mocap target of the hand base
             d.mocap_pos[0], d.mocap_quat[0] = inp["mocap_pos"][0], inp["mocap_quat"][0]
         mujoco.mj_step(m, d)
     return np.array(times), np.array(qs), m, info
@@ -91,11 +91,16 @@ def simulate_trajectory(scene, spec, test: str = "drop", direction: int = 0, fra
 def filmstrip(scene, spec, test: str = "drop", direction: int = 0, frames: int = 6, title: str | None = None):
     """A row of frames of one environment, drawn with matplotlib from the MJCF's geoms (boxes,
     capsules seen end-on as discs, convex meshes) at the simulated body poses: object in orange,
-    rigid hand parts grey, soft parts blue. Axes in mm, world frame; each frame is centred on the hand."""
+    rigid hand parts grey, soft parts blue. Axes in mm, world frame; each frame is centred on the hand.
+    Planar scenes only (it draws the xy projection, capsules end-on); a 3D scene's states are
+    :func:`simulate_trajectory`'s."""
     import matplotlib.pyplot as plt
     import mujoco
     from matplotlib.patches import Circle, Polygon as MplPolygon
 
+    if getattr(scene, "dimension", 2) == 3:
+        raise ValueError(f"filmstrip: scene {scene.name!r} is 3D; it draws planar scenes only "
+                         "(simulate_trajectory gives a 3D scene's states)")
     times, qs, m, info = simulate_trajectory(scene, spec, test, direction, frames)
     d = mujoco.MjData(m)
     fig, axes = plt.subplots(1, len(times), figsize=(2.2 * len(times), 2.6), squeeze=False)
