@@ -331,32 +331,22 @@ class PoseSpace3D:
 
     def neighbours(self, tree: _Tree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pairs ``(cell, leaf)``: every leaf sharing a positive-measure facet piece with each cell of
-        ``ids`` (module docstring, *Adjacency*). Across a translation facet, or a rotation facet inside
-        a cube face, the cell of the same levels there is looked up first (:meth:`_Tree.find`): when it
-        is a leaf it is the only neighbour across that facet; otherwise the probe is searched from it
-        (or from the root cell when the tree has no such cell)."""
+        ``ids`` (module docstring, *Adjacency*), by :meth:`_Tree.across` per facet; across a translation
+        facet, or a rotation facet inside a cube face, from the cell of the same levels there."""
         lo, hi = tree.lo[ids], tree.hi[ids]
         level, index = tree.level[ids].astype(np.int64), tree.index[ids]
         total = np.asarray(self.t_root, np.int64) * self.t_upr
         src, dst = [], []
 
         def probe(rows, qlo, qhi, axis=None, step=0):
-            start = self.roots(qlo)
+            same = {}
             if axis is not None:             # the same-level cell across the facet
                 nb = index[rows].copy()
                 nb[:, axis] += step
-                same = tree.find(level[rows], nb)
-                direct = same >= 0
-                direct[direct] = tree.child[same[direct]] < 0
-                src.append(ids[rows[direct]])
-                dst.append(same[direct])
-                keep = ~direct
-                rows, qlo, qhi = rows[keep], qlo[keep], qhi[keep]
-                start = np.where(same[keep] >= 0, same[keep], start[keep])
-            if len(rows):
-                qi, leaf = tree.overlapping(qlo, qhi, start)
-                src.append(ids[rows[qi]])
-                dst.append(leaf)
+                same = dict(level=level[rows], index=nb)
+            pair = tree.across(ids[rows], qlo, qhi, self.roots(qlo), **same)
+            src.append(pair[0])
+            dst.append(pair[1])
 
         for a in range(3):
             for s in (-1, 1):

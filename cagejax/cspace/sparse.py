@@ -334,22 +334,39 @@ class _Tree:
         at = np.minimum(np.searchsorted(self._keys, keys), max(len(self._keys) - 1, 0))
         return np.where(self._keys[at] == keys, self._key_ids[at], -1)
 
+    def across(self, ids: np.ndarray, qlo: np.ndarray, qhi: np.ndarray, start: np.ndarray,
+               level: np.ndarray | None = None, index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs ``(cell, leaf)``: the leaves overlapping the one-unit probe boxes ``[qlo, qhi)`` just
+        beyond a facet of each cell of ``ids``, searched from the cells ``start`` (each holding its
+        probe: a root cell). With ``(level, index)``, the cell of the same levels across the facet, it
+        is looked up first (:meth:`find`): when the tree has it and it is a leaf, it is the only leaf
+        there; when it is split, the search starts from it."""
+        src, dst = [], []
+        if level is not None:
+            same = self.find(level, index)
+            direct = same >= 0
+            direct[direct] = self.child[same[direct]] < 0
+            src.append(ids[direct])
+            dst.append(same[direct])
+            keep = ~direct
+            ids, qlo, qhi = ids[keep], qlo[keep], qhi[keep]
+            start = np.where(same[keep] >= 0, same[keep], start[keep])
+        if len(ids):
+            qi, leaf = self.overlapping(qlo, qhi, start)
+            src.append(ids[qi])
+            dst.append(leaf)
+        return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
+
     def neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Face-adjacency pairs ``(cell, leaf)``: every leaf sharing a face (a positive-measure piece of
-        one) with each cell of ``ids`` (periodic axes wrap; none beyond the box's other faces). Across
-        each face, the cell of the same levels next to it is looked up by its key first: when the tree
-        has it and it is a leaf, it is the only leaf there; otherwise the leaves overlapping a one-unit
-        slab beyond the face are searched from it (or, if the tree has no such cell, from the root
-        cell)."""
+        one) with each cell of ``ids`` (periodic axes wrap; none beyond the box's other faces), found
+        across each face by :meth:`across` from the cell of the same levels next to it."""
         sp = self.space
         ids = np.asarray(ids, np.int64)
         total = sp.total_units()
         per_root = sp.units_per_root()
-        keyed = self._exact
         level = self.level[ids].astype(np.int64)
         index = self.index[ids]
-        if keyed:
-            key = self._key(level, index)
         src, dst = [], []
         for a in range(sp.ndim):
             count = np.int64(sp.root_shape[a]) << level[:, a]       # cells along axis a at each cell's level
@@ -361,17 +378,10 @@ class _Tree:
                 else:
                     rows = np.flatnonzero((j >= 0) & (j < count))
                     j = j[rows]
-                if keyed:
-                    same = self.find_keys(key[rows] + ((j - index[rows, a]) << self._layout[1][a]))
-                    direct = same >= 0
-                    direct[direct] = self.child[same[direct]] < 0
-                    src.append(ids[rows[direct]])
-                    dst.append(same[direct])
-                    rows, same = rows[~direct], same[~direct]
-                else:
-                    same = np.full(len(rows), -1, np.int64)
                 if not len(rows):
                     continue
+                nb = index[rows].copy()
+                nb[:, a] = j
                 lo, hi = self.box_units(ids[rows])
                 qlo, qhi = lo.copy(), hi.copy()
                 qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
@@ -379,10 +389,10 @@ class _Tree:
                     qlo[:, a] %= total[a]
                 qhi[:, a] = qlo[:, a] + 1
                 root = np.ravel_multi_index(tuple((qlo // per_root).T), sp.root_shape)
-                qi, leaf = self.overlapping(qlo, qhi, np.where(same >= 0, same, root))
-                src.append(ids[rows[qi]])
-                dst.append(leaf)
-        return np.concatenate(src), np.concatenate(dst)
+                pair = self.across(ids[rows], qlo, qhi, root, level[rows], nb)
+                src.append(pair[0])
+                dst.append(pair[1])
+        return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
 
     def containing(self, point: np.ndarray) -> np.ndarray:
         """Leaves whose closed box contains ``point[d]`` (1 to ``2^d`` of them)."""
