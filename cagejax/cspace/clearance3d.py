@@ -231,7 +231,7 @@ def box_surface(row: np.ndarray, error: float) -> np.ndarray:
     """``[M, 3]`` points of the boundary of the box ``row`` (:class:`Parts3D` box row, hand frame): on
     each face a grid whose cells are at most ``√2·error`` on a side, so every point of the face is within
     ``error`` (half a cell's diagonal) of a node."""
-    c, half, rot = row[0:3], row[3:6], _quat_matrix_np(row[6:10])
+    c, half, rot = row[0:3], row[3:6], quat_to_matrix(np.asarray(row[6:10], np.float64) / np.linalg.norm(row[6:10]))
     axes = [_nodes(h, math.sqrt(2) * error) for h in half]
     pts = []
     for a in range(3):
@@ -261,13 +261,6 @@ def cylinder_surface(row: np.ndarray, error: float) -> np.ndarray:
     scale = np.minimum(1.0, r / np.maximum(np.hypot(x, y), 1e-300))
     disc = (x * scale)[:, None] * e1 + (y * scale)[:, None] * e2
     return np.concatenate([side, a + disc, b + disc])
-
-
-def _quat_matrix_np(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def hand_rows(parts: Parts3D, spacing: float, surface_error: float = 0.0, object_diameter: float = 0.0,

@@ -222,7 +222,7 @@ class Parts3D:
         b = np.asarray(parts.boxes, np.float64)[act["box"]]
         if len(b):
             q = b[:, 6:10] / np.linalg.norm(b[:, 6:10], axis=1, keepdims=True)
-            rot = np.asarray(_sdf.quat_to_matrix(jnp.asarray(q)), np.float64)
+            rot = _sdf.quat_to_matrix(q)                      # float64 (NumPy in, NumPy out)
             add(b[:, 0:3], np.einsum("nij,nj->ni", np.abs(rot), b[:, 3:6]))
         s = np.asarray(parts.spheres, np.float64)[act["sphere"]]
         if len(s):

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from ..poses.se3 import quat_conjugate, quat_multiply, quat_normalize, quat_to_matrix  # noqa: F401 (re-exported)
+
 Array = jnp.ndarray
 
 
@@ -48,36 +50,7 @@ def safe_norm(v: Array) -> Array:
 
 # --- quaternions and poses -----------------------------------------------------------------------
 
-def quat_normalize(q: Array) -> Array:
-    """``q / |q|``; the zero quaternion maps to the identity ``[1, 0, 0, 0]`` (callers that take user
-    input reject it first)."""
-    n = _safe_sqrt(jnp.sum(q * q, -1, keepdims=True))
-    ident = jnp.zeros_like(q).at[..., 0].set(1.0)
-    return jnp.where(n > 0, q / jnp.where(n > 0, n, 1.0), ident)
-
-
-def quat_multiply(a: Array, b: Array) -> Array:
-    """Hamilton product ``a b`` (rotate by ``b``, then by ``a``)."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return jnp.stack([aw * bw - ax * bx - ay * by - az * bz,
-                      aw * bx + ax * bw + ay * bz - az * by,
-                      aw * by - ax * bz + ay * bw + az * bx,
-                      aw * bz + ax * by - ay * bx + az * bw], -1)
-
-
-def quat_conjugate(q: Array) -> Array:
-    return q * jnp.array([1.0, -1.0, -1.0, -1.0], q.dtype)
-
-
-def quat_to_matrix(q: Array) -> Array:
-    """Rotation matrix ``[..., 3, 3]`` of unit quaternions ``q[..., 4]``."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    rows = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
-    return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
-
+# the quaternion algebra is cagejax.poses' (imported above); the two rotations of points by a matrix
 
 def quat_rotate(q: Array, v: Array) -> Array:
     """``R(q) v`` for unit ``q[..., 4]`` and ``v[..., 3]`` (broadcasting)."""

@@ -11,6 +11,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def _safe_norm(v, axis=-1, keepdims=False):
@@ -68,17 +69,15 @@ def quat_from_axis_angle(axis, angle):
 
 
 def quat_to_matrix(q):
-    """Rotation matrices ``[..., 3, 3]`` of unit quaternions."""
-    q = jnp.asarray(q)
-    w, x, y, z = jnp.moveaxis(q, -1, 0)
-    return jnp.stack(
-        [
-            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    """Rotation matrices ``[..., 3, 3]`` of unit quaternions ``q[..., 4]`` (``w x y z``). A NumPy array
+    gives a NumPy array in its own dtype (the host's float64 geometry); anything else a JAX array."""
+    xp = np if isinstance(q, np.ndarray) else jnp
+    q = xp.asarray(q)
+    w, x, y, z = (q[..., i] for i in range(4))
+    rows = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    return xp.stack([xp.stack(r, -1) for r in rows], -2)
 
 
 def quat_angle(p, q):
