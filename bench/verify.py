@@ -4,7 +4,7 @@ time on a first run (empty persistent cache) against a second run (cache filled)
 ``verify()`` call of a fresh process minus a second, warm one.
 
     python bench/verify.py [--repeats 3] [--seconds 0.3] [--json out.json]
-    python bench/verify.py --case 3d [--batch 64 256] [--repeats 3] [--seconds 0.3] [--json out.json]
+    python bench/verify.py --case 3d [--batch 64 128] [--repeats 3] [--seconds 0.3] [--json out.json]
 
 2D workload: fig4 cross in the parallel gripper, 32 widths from 36 to 62 mm × drop in 8 directions =
 256 environments (one MJX chunk), close 0.3 s + settle 0.1 s + ``--seconds`` of drop (no recovery
@@ -18,7 +18,8 @@ pose among them, all change every step) along ``batch / 16`` random directions =
 environments in one chunk of that size, close 0.3 s + settle 0.1 s + ``--seconds`` of shake, no
 recovery. Env-steps/s of classic MuJoCo (2 threads) and MJX at each batch,
 MJX's compile (its first call minus a warm one, in this process: the persistent cache may hold it)
-and the pass/fail agreement.
+and the pass/fail agreement. Batches up to 256 are allowed; on the 2-core development CPU MJX's batch
+256 hung in jaxlib's batched Cholesky (bench/README.md), hence the default 64 and 128.
 """
 
 from __future__ import annotations
@@ -129,7 +130,7 @@ def main_3d(args) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--case", choices=("2d", "3d"), default="2d")
-    ap.add_argument("--batch", type=int, nargs="+", default=[64, 256], help="3D: environments per run (multiples of 16)")
+    ap.add_argument("--batch", type=int, nargs="+", default=[64, 128], help="3D: environments per run (multiples of 16, at most 256)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=0.3)
     ap.add_argument("--json")
