@@ -604,9 +604,32 @@ def kernel_arrays(geom: Geometry3D) -> tuple:
             jnp.asarray(geom.hand_soft))
 
 
+def _pieces(n: int) -> list[tuple[int, int]]:
+    """``(start, size)`` of the kernel calls for ``n`` poses, sizes from ``CHUNKS``: the largest chunk
+    while at least that many poses are left, then the middle one for the rest (or one largest chunk
+    where the middle ones would add up to as much), the smallest for a rest of at most its size; only
+    the last call is padded, by less than a middle chunk (a single largest chunk of 2,048 for 300 poses
+    wasted 85 % of its work)."""
+    small, mid, big = CHUNKS
+    out, s = [], 0
+    while n - s >= big:
+        out.append((s, big))
+        s += big
+    rest = n - s
+    if 0 < rest <= small:
+        out.append((s, small))
+    elif rest > 0:
+        k = -(-rest // mid)
+        if k * mid >= big:
+            out.append((s, big))
+        else:
+            out += [(s + i * mid, mid) for i in range(k)]
+    return out
+
+
 def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndarray:
     """Raw clearance terms ``[6, N]`` at object poses ``pos[N, 3]``, ``quat[N, 4]`` (hand frame), in
-    fixed chunks (``CHUNKS``; the last one padded by repeating a pose). With ``cells = (half_widths,
+    fixed chunks (``CHUNKS``, :func:`_pieces`; the last one padded by repeating a pose). With ``cells = (half_widths,
     α)`` the poses are cell centres of translation half-widths ``half_widths`` (m; ``[3]`` for all the
     cells or ``[N, 3]`` one row per cell) and rotation radius ``α`` (rad, geodesic; a scalar or
     ``[N]``) and the result is their certified bounds instead (:func:`cell_bounds`: each point moved
@@ -615,11 +638,10 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
     quat = np.asarray(quat, np.float64).reshape(-1, 4)
     n = len(pos)
     _check_limit(geom, pos, 0.0 if cells is None else cells[0])
-    chunk = next((c for c in CHUNKS if n <= c), CHUNKS[-1])
     per_cell = _cell_args(geom, *cells, n=n) if cells is not None and n else None
     arrays = kernel_arrays(geom)
     pending = []
-    for s in range(0, n, chunk):
+    for s, chunk in _pieces(n):
         rows = [pos[s:s + chunk], quat[s:s + chunk]]
         if per_cell is not None:
             rows += [per_cell[0][s:s + chunk], per_cell[1][s:s + chunk]]
