@@ -52,7 +52,7 @@ import math
 import time
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, dijkstra, minimum_spanning_tree
 
 from ..poses import rotation_factor
@@ -544,9 +544,17 @@ class _Graph:
         self.local = local
 
     def _csr(self, mask):
+        """The upper-triangular adjacency matrix of the edges inside ``mask``, built as CSR directly:
+        ``a`` is sorted and ``b`` sorted within each ``a`` (from the canonical matrix of ``__init__``),
+        so no COO conversion nor index sort is needed."""
         keep = mask[self.a] & mask[self.b]
-        w = np.ones(int(keep.sum()), np.int8)
-        return coo_matrix((w, (self.a[keep], self.b[keep])), shape=(self.m, self.m)).tocsr()
+        a, b = self.a[keep], self.b[keep]
+        indptr = np.zeros(self.m + 1, np.int32 if self.m < 2 ** 31 - 1 else np.int64)
+        np.cumsum(np.bincount(a, minlength=self.m), out=indptr[1:])
+        g = csr_matrix((np.ones(len(b), np.int8), b.astype(indptr.dtype), indptr), shape=(self.m, self.m))
+        g.has_sorted_indices = True
+        g.has_canonical_format = True
+        return g
 
     def reached(self, mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
         """Local mask of the cells of ``mask`` joined to a seed (local ids) inside ``mask``."""
