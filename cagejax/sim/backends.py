@@ -1,7 +1,7 @@
 """Batched backends running :mod:`cagejax.sim.protocol` on the models of :func:`build_model`.
 
 - ``mjx``: environments in chunks of at most ``chunk_size`` (≤ 256: a larger ``vmap`` can hang
-  jaxlib's CPU Cholesky), the last chunk padded by repeating its last environment (results dropped).
+  jaxlib's CPU Cholesky; for 3D models on a CPU at most :data:`CPU_CHUNK_3D`, where 256 hung too), the last chunk padded by repeating its last environment (results dropped).
   Each chunk is ``jax.vmap`` over ``mjx.Data`` and over the model fields that differ between
   candidates (a parameter that changes a size or a position); time runs in jitted blocks of
   ``block_steps`` steps (``jax.lax.scan``), so every test duration reuses one compiled function. With
@@ -71,9 +71,14 @@ def _dimension(infos) -> int:
     return int(infos[0].get("dimension", 2))
 
 
-def chunk_size_for(total: int, spec: VerifySpec) -> int:
-    """Environments per chunk: ``spec.chunk_size``, or fewer (a multiple of 8) for a small batch."""
-    return int(min(spec.chunk_size, max(8, -(-total // 8) * 8)))
+CPU_CHUNK_3D = 128   # MJX chunk cap for 3D models on a CPU: a vmap of 256 hangs jaxlib's batched Cholesky there
+
+
+def chunk_size_for(total: int, spec: VerifySpec, cap: int | None = None) -> int:
+    """Environments per chunk: ``spec.chunk_size`` (at most ``cap``), or fewer (a multiple of 8) for a
+    small batch."""
+    size = spec.chunk_size if cap is None else min(spec.chunk_size, cap)
+    return int(min(size, max(8, -(-total // 8) * 8)))
 
 
 def soft_press_depth(mj_models: list, infos: list[dict], env: dict, final_qpos, spec: VerifySpec) -> np.ndarray:
@@ -303,7 +308,9 @@ def run_mjx(mj_models: list, infos: list[dict], env: dict, spec: VerifySpec,
     fn = _mjx_block_fn(treedef, var_pos, spec.block_steps, layout_key, spec, infos[0]["object_body_id"])
     d0 = mjx.make_data(mx[0])
     total = len(env["model"])
-    size = chunk_size_for(total, spec)
+    # 3D models on a CPU: at most CPU_CHUNK_3D a chunk (batch 256 deadlocked in jaxlib 0.10.2's CPU
+    # Cholesky, its two-thread pool waiting on itself: bench/README.md)
+    size = chunk_size_for(total, spec, CPU_CHUNK_3D if dim == 3 and jax.default_backend() == "cpu" else None)
     out: list[dict | None] = [None] * total
     done = 0
     for real, idx in _chunks(_sorted_by_duration(env), size):
