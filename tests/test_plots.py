@@ -126,3 +126,17 @@ def test_verdict_map_contours_skip_unknown_points():
     pts = np.concatenate([p.vertices for c in ax.collections if type(c).__name__ in ("QuadContourSet", "ContourSet")
                           for p in c.get_paths() if len(p.vertices)])
     assert len(pts) and pts[:, 1].max() <= y[3] + 1e-9
+
+
+def test_filmstrip_refuses_a_3d_scene_before_simulating(monkeypatch):
+    """The filmstrip draws planar scenes only: a 3D scene gets a ValueError naming it, and nothing is
+    simulated first."""
+    from cagejax.sim import VerifySpec, plots
+
+    def fail(*a, **k):
+        raise AssertionError("simulated a scene it cannot draw")
+
+    monkeypatch.setattr(plots, "simulate_trajectory", fail)
+    scene = _scene("configs/fig15_sphere_u_gripper.yaml")
+    with pytest.raises(ValueError, match="3D"):
+        plots.filmstrip(scene, VerifySpec(), "drop", 0)
