@@ -1,7 +1,8 @@
 """Batched backends running :mod:`cagejax.sim.protocol` on the models of :func:`build_model`.
 
 - ``mjx``: environments in chunks of at most ``chunk_size`` (≤ 256: a larger ``vmap`` can hang
-  jaxlib's CPU Cholesky; for 3D models on a CPU at most :data:`CPU_CHUNK_3D`, where 256 hung too), the last chunk padded by repeating its last environment (results dropped).
+  jaxlib's CPU Cholesky; for 3D models on a CPU at most :data:`CPU_CHUNK_3D`, where 256 hung too),
+  the last chunk padded by repeating its last environment (results dropped).
   Each chunk is ``jax.vmap`` over ``mjx.Data`` and over the model fields that differ between
   candidates (a parameter that changes a size or a position); time runs in jitted blocks of
   ``block_steps`` steps (``jax.lax.scan``), so every test duration reuses one compiled function. With

@@ -392,10 +392,10 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
     ``info`` (SI units): ``deviation`` (m, the object's decomposition, as the shape states it),
     ``hand_deviation`` (m, the hand's geoms vs its parts), ``mass`` (kg), ``volume`` (m³), ``com``,
     ``inertia`` (object frame), ``weight`` (N), ``object_body`` / ``object_geoms``, ``hand_body`` (the
-    hand base, a free body) / ``hand_target`` (the mocap body it is welded to), ``qpos_hand`` /
-    ``qvel_hand`` (its free joint's indices: x y z qw qx qy qz / 6 velocities), ``rigid_geoms``, ``soft_geoms``, ``soft_thickness`` (m: the largest soft part's
-    thickness, 0 without soft parts) and ``soft_thicknesses`` (geom → m), ``pad_solref`` (soft geom →
-    ``(S, D)``, written ``solref="−S −D"``), ``pad_stiffness`` (N/m per face contact, geom →),
+    hand base, a free body welded to the mocap body :data:`HAND_TARGET`), ``qpos_hand`` / ``qvel_hand``
+    (its free joint's indices: x y z qw qx qy qz / 6 velocities), ``rigid_geoms``, ``soft_geoms``,
+    ``soft_thickness`` (m: the largest soft part's thickness, 0 without soft parts) and
+    ``soft_thicknesses`` (geom → m), ``pad_solref`` (soft geom → ``(S, D)``, written ``solref="−S −D"``), ``pad_stiffness`` (N/m per face contact, geom →),
     ``joints`` / ``actuators`` (names, in ctrl order), ``ctrl_closed`` (the targets holding the given
     hand: rad for hinges, m for slides), ``ctrl_open`` (the family's open configuration: angles divided
     by ``spec.open_factor``, slides ``(open_factor − 1)·width/2`` apart), ``kp`` / ``joint_damping``,
@@ -577,7 +577,7 @@ def build_model_3d(shape, hand, pose_pos, pose_quat, spec: VerifySpec = VerifySp
         "joints": joints, "actuators": joints, "ctrl_closed": ctrl_closed, "ctrl_open": ctrl_open,
         "kp": kp, "joint_damping": damping,
         "qpos0": qpos0, "qpos_object": np.arange(qa, qa + 7), "qvel_object": np.arange(va, va + 6),
-        "qpos_hand": np.arange(ha, ha + 7), "qvel_hand": np.arange(hv, hv + 6), "hand_target": HAND_TARGET,
+        "qpos_hand": np.arange(ha, ha + 7), "qvel_hand": np.arange(hv, hv + 6),
         "qpos_joints": qpos_joints, "object_pose": (pos, quat),
         "region": region, "circumradius": float(shape.circumradius()),
         "hold_tolerance": spec.hold_tolerance(t_soft, float(shape.circumradius())),

@@ -372,17 +372,13 @@ def hand_frame(anchor_pos, anchor_closed, xp):
 def pose_in_hand(t, qpos, env: dict, layout: dict, spec: VerifySpec, xp):
     """The object's pose relative to the hand after the step that ended at ``t``: ``(p[B, D] m, r[B, R])``.
     2D: the hand frame fitted to the anchors (:func:`hand_frame`), ``r`` = [θ]; 3D: the hand base's pose
-    in ``qpos`` (``layout["qpos_hand"]``, the free body welded to the path), or, for a model without
-    it, the path's pose during that step (:func:`hand_pose_3d` at ``t − dt``); ``r`` the object's
+    in ``qpos`` (``layout["qpos_hand"]``, the free body welded to the path), ``r`` the object's
     quaternion in it."""
     ob = layout["qpos_object"]
     if dimension_of(env) == 3:
-        if "qpos_hand" in layout:                          # the hand base's own pose (a free body)
-            hq = layout["qpos_hand"]
-            hpos, hquat = qpos[:, hq[:3]], qpos[:, hq[3:7]]
-            hquat = hquat / xp.sqrt(xp.sum(hquat * hquat, -1, keepdims=True))
-        else:                                              # a kinematic base: the path itself
-            hpos, hquat = hand_pose_3d(t - spec.dt, env, spec, xp)
+        hq = layout["qpos_hand"]
+        hpos, hquat = qpos[:, hq[:3]], qpos[:, hq[3:7]]
+        hquat = hquat / xp.sqrt(xp.sum(hquat * hquat, -1, keepdims=True))
         inv = _qconj(hquat, xp)
         p = _qrotate(inv, qpos[:, ob[:3]] - hpos, xp)
         q = qpos[:, ob[3:7]]
