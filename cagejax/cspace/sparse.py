@@ -191,6 +191,7 @@ class _Tree:
         self.lo[:roots] = self.index[:roots] * space.units_per_root()
         self.hi[:roots] = self.lo[:roots] + space.units_per_root()
         self.child = np.full(cap, -1, np.int64)
+        self.parent = np.full(cap, -1, np.int64)     # -1 for the roots
         self.nchild = np.zeros(cap, np.int64)
         self.bounds = np.full((cap, 6), np.nan, np.float32)
         self.step = np.zeros(cap, np.int16)          # sample-spacing step of the cell: h = h0 / 2^step
@@ -218,7 +219,7 @@ class _Tree:
         if need <= cap:
             return
         new = max(need, 2 * cap)
-        for name, fill in (("level", 0), ("index", 0), ("lo", 0), ("hi", 0), ("child", -1), ("nchild", 0), ("bounds", np.nan),
+        for name, fill in (("level", 0), ("index", 0), ("lo", 0), ("hi", 0), ("child", -1), ("parent", -1), ("nchild", 0), ("bounds", np.nan),
                            ("step", 0), ("evaluated", False), ("distant", False), ("queried", False)):
             a = getattr(self, name)
             b = np.full((new,) + a.shape[1:], fill, a.dtype)
@@ -258,6 +259,7 @@ class _Tree:
             self.lo[new] = self.index[new] * w
             self.hi[new] = self.lo[new] + w
             self.child[sel] = start + np.arange(m) * k
+            self.parent[new] = par
             self.nchild[sel] = k
             self.n += m * k
             out.append(new)
@@ -331,7 +333,10 @@ class _Tree:
             self._keys = np.insert(self._keys, at, k[o])
             self._key_ids = np.insert(self._key_ids, at, new[o])
             self._keys_n = self.n
-        at = np.minimum(np.searchsorted(self._keys, keys), max(len(self._keys) - 1, 0))
+        order = np.argsort(keys)             # sorted needles: searchsorted runs 4-5x faster on large trees
+        at = np.empty(len(keys), np.int64)
+        at[order] = np.searchsorted(self._keys, keys[order])
+        np.minimum(at, max(len(self._keys) - 1, 0), out=at)
         return np.where(self._keys[at] == keys, self._key_ids[at], -1)
 
     def across(self, ids: np.ndarray, qlo: np.ndarray, qhi: np.ndarray, start: np.ndarray,
@@ -350,12 +355,30 @@ class _Tree:
             dst.append(same[direct])
             keep = ~direct
             ids, qlo, qhi = ids[keep], qlo[keep], qhi[keep]
-            start = np.where(same[keep] >= 0, same[keep], start[keep])
+            start = np.where(same[keep] >= 0, same[keep], self._holding(ids, qlo, qhi, start[keep]))
         if len(ids):
             qi, leaf = self.overlapping(qlo, qhi, start)
             src.append(ids[qi])
             dst.append(leaf)
         return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
+
+    def _holding(self, ids: np.ndarray, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray) -> np.ndarray:
+        """For each cell of ``ids``, its smallest ancestor whose box holds the probe box ``[qlo, qhi)``, or
+        ``root`` (the root cell holding the probe) where no ancestor does (the probe lies in another root).
+        Every leaf the probe overlaps descends from a cell holding it, so a search may start there: a
+        probe just beyond a facet mostly lies in the cell's parent or grandparent, a few levels down
+        instead of the whole depth of the tree."""
+        node = self.parent[ids]
+        out = np.asarray(root, np.int64).copy()
+        todo = np.flatnonzero(node >= 0)
+        while len(todo):
+            nd = node[todo]
+            held = np.all((self.lo[nd] <= qlo[todo]) & (qhi[todo] <= self.hi[nd]), 1)
+            out[todo[held]] = nd[held]
+            todo = todo[~held]
+            node[todo] = self.parent[node[todo]]
+            todo = todo[node[todo] >= 0]
+        return out
 
     def neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Face-adjacency pairs ``(cell, leaf)``: every leaf sharing a face (a positive-measure piece of
@@ -683,6 +706,7 @@ class _Engine:
         self.period = prep.period
         self.geoms = {0: prep.geom}
         self.src = np.zeros(0, np.int64)
+        self._pruned_at = -1                 # tree size at the last prune_edges
         self.dst = np.zeros(0, np.int64)
         self.cells = 0
         self.sdf = 0
@@ -800,9 +824,14 @@ class _Engine:
         self.dst = np.concatenate([self.dst[keep], d])
 
     def prune_edges(self) -> None:
+        """Drop the edges of cells split since the last call (only a split makes a leaf a parent, and
+        every split adds cells: nothing to do while the tree has not grown)."""
         t = self.tree
+        if self._pruned_at == t.n:
+            return
         keep = t.leaf(self.src) & t.leaf(self.dst)
         self.src, self.dst = self.src[keep], self.dst[keep]
+        self._pruned_at = t.n
 
     def penetration(self, seeds: np.ndarray, deadline: float) -> tuple[float, float]:
         """The escape clearance of a closed cage (negative: the least penetration of the rigid parts an
