@@ -118,7 +118,7 @@ class GridSpec3D:
     max_refinements: int = 2
     extra_levels: int = 4
     tolerance: float = 1e-4
-    max_cells: int = 1_000_000
+    max_cells: int = 4_000_000      # evaluated cells: about 1 GB of tree and edges per million (measured)
     max_seconds: float = 60.0
     burst: int = 2
     rotation_base: int | None = None
@@ -223,6 +223,11 @@ def _rotate_z(q) -> np.ndarray:
 _GL = np.polynomial.legendre.leggauss(4)
 
 
+REFINE_SLICE = 8192   # cells split per slice of a refinement pass: the time cap is looked at between slices,
+                      # so a pass overruns grid.max_seconds by one slice's kernel work at most (seconds)
+TABLE_CELLS = 1 << 18   # rotation levels with at most this many cells keep a table of centres and radii
+
+
 class PoseSpace3D:
     """Translations (a box of root cells, per-axis levels) × rotation cells (``rot``, one level per cell,
     all face coordinates split together), laid out for :class:`cagejax.cspace.sparse._Tree`: axes
@@ -253,6 +258,7 @@ class PoseSpace3D:
                                       self.radius, 3)
         self.t_upr = 1 << self.t_max
         self.r_upr = 1 << self.r_max
+        self._tables = {}                    # rotation level -> (centre quaternions, radii) of all its cells
 
     # -- translations -------------------------------------------------------------------------------
     def half_widths(self, level) -> np.ndarray:
@@ -286,10 +292,20 @@ class PoseSpace3D:
             return quat, alpha
         for r, sel in self._groups(level):
             cells = self.rot_cells(r, np.asarray(index)[sel])
-            c = self.rot.centre(r, cells)
-            quat[sel] = _quat_from_z(c) if self.kind == "directions" else c
-            alpha[sel] = self.rot.radius(r, cells)
+            if self.rot.count(r) <= TABLE_CELLS:     # every cell of the level, computed once per check
+                if r not in self._tables:
+                    every = self.rot.all_cells(r)
+                    self._tables[r] = self._rotation_rows(r, every)
+                flat = np.ravel_multi_index(tuple(cells.T), (self.rot.faces,) + (self.rot.side(r),) * self.k)
+                q_tab, a_tab = self._tables[r]
+                quat[sel], alpha[sel] = q_tab[flat], a_tab[flat]
+            else:
+                quat[sel], alpha[sel] = self._rotation_rows(r, cells)
         return quat, alpha
+
+    def _rotation_rows(self, r: int, cells) -> tuple[np.ndarray, np.ndarray]:
+        c = self.rot.centre(r, cells)
+        return (_quat_from_z(c) if self.kind == "directions" else c), self.rot.radius(r, cells)
 
     def rotation_measure(self, level, index) -> np.ndarray:
         """Measure of each cell's rotations: 1 (translations only), the solid angle (sr, exact) or the
@@ -479,6 +495,7 @@ class _Engine:
                 self.step_cap += 1
         self.bbox = np.asarray(self.geom0.bbox_all, np.float64)
         self.src = np.zeros(0, np.int64)
+        self._pruned_at = -1                 # tree size at the last prune_edges
         self.dst = np.zeros(0, np.int64)
         self.cells = 0
         self.sdf = 0
@@ -580,25 +597,31 @@ class _Engine:
             if k > 0 and (room < len(ids) or time.perf_counter() > self.deadline):
                 break
             ids, choice = ids[:max(room, 1)], choice[:max(room, 1)]
-            finer = choice[:, d]
-            t.step[ids[finer]] += 1
-            splits = choice[:, :d].any(1)
-            # the leaves next to a split cell list their neighbours again (their edges to it go)
+            # the leaves next to a split cell list their neighbours again (their edges to it go; a cell
+            # the deadline then leaves unsplit only costs its neighbours a second listing)
             parents = np.zeros(t.n, bool)
-            parents[ids[splits]] = True
+            parents[ids[choice[:, :d].any(1)]] = True
             t.queried[self.dst[parents[self.src]]] = False
             t.queried[self.src[parents[self.dst]]] = False
-            new = t.split(ids[splits], choice[splits, :d])
-            redo = ids[finer & ~splits]
-            t.evaluated[redo] = False
-            self._mark_distant(new)
-            touched = np.concatenate([new[~t.distant[new]], redo])
-            self.evaluate(touched)
-            b = t.bounds[touched]
-            open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
-            if soft:
-                open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
-            ids = touched[open_]
+            still_open = []
+            for s in range(0, len(ids), REFINE_SLICE):   # the deadline is looked at between slices
+                if s and time.perf_counter() > self.deadline:
+                    break
+                sid, sch = ids[s:s + REFINE_SLICE], choice[s:s + REFINE_SLICE]
+                finer, splits = sch[:, d], sch[:, :d].any(1)
+                t.step[sid[finer]] += 1
+                new = t.split(sid[splits], sch[splits, :d])
+                redo = sid[finer & ~splits]
+                t.evaluated[redo] = False
+                self._mark_distant(new)
+                touched = np.concatenate([new[~t.distant[new]], redo])
+                self.evaluate(touched)
+                b = t.bounds[touched]
+                open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
+                if soft:
+                    open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
+                still_open.append(touched[open_])
+            ids = np.concatenate(still_open)
         return True
 
     def add_edges(self, ids: np.ndarray) -> None:
@@ -611,9 +634,14 @@ class _Engine:
         self.dst = np.concatenate([self.dst, d])
 
     def prune_edges(self) -> None:
+        """Drop the edges of cells split since the last call (only a split makes a leaf a parent, and
+        every split adds cells: nothing to do while the tree has not grown)."""
         t = self.tree
+        if self._pruned_at == t.n:
+            return
         keep = t.leaf(self.src) & t.leaf(self.dst)
         self.src, self.dst = self.src[keep], self.dst[keep]
+        self._pruned_at = t.n
 
     def flood(self, seeds: np.ndarray, deadline: float):
         """Lazy flood of ``K⁺`` from ``seeds``: ``(k_over, reached, complete)`` masks over cell ids —

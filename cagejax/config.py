@@ -19,7 +19,7 @@ dimension decides which ``primitives`` family is meant) and 3D poses and grid::
     object: {shape: sphere, params: {radius: 0.02}, pose: {pos: [x, y, z], quat: [w, x, y, z]}}
     hand:   {type: primitives, params: {rigid: [...], soft: [...]}, pose: {pos: [...], quat: [...]}}
     grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
-             max_cells: 1000000, max_seconds: 60, rotation_base: null, rotation_levels: null,
+             max_cells: 4000000, max_seconds: 60, rotation_base: null, rotation_levels: null,
              sample_spacing: null}
 
 (``quat`` optional, unit within 1e-3 and then normalised.) A 3D ``sweep`` takes the hand's scalar
