@@ -630,8 +630,11 @@ class _Engine:
             return
         s, d = self.space.neighbours(self.tree, ids)
         self.tree.queried[ids] = True
-        self.src = np.concatenate([self.src, s])
-        self.dst = np.concatenate([self.dst, d])
+        again = np.zeros(self.tree.n, bool)        # cells listed before: their old edges are replaced
+        again[ids] = True
+        keep = ~again[self.src]
+        self.src = np.concatenate([self.src[keep], s])
+        self.dst = np.concatenate([self.dst[keep], d])
 
     def prune_edges(self) -> None:
         """Drop the edges of cells split since the last call (only a split makes a leaf a parent, and
