@@ -78,7 +78,7 @@ import numpy as np
 
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
-    _Graph, _Tree, _local_focus, flood_from
+    _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from
 from .poses import rotation_factor
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
@@ -224,7 +224,7 @@ _GL = np.polynomial.legendre.leggauss(4)
 
 
 REFINE_SLICE = 8192   # cells split per slice of a refinement pass: the time cap is looked at between slices,
-                      # so a pass overruns grid.max_seconds by one slice's kernel work at most (seconds)
+                      # so a pass overruns grid.max_seconds by at most one slice's evaluation
 TABLE_CELLS = 1 << 18   # rotation levels with at most this many cells keep a table of centres and radii
 
 
@@ -458,7 +458,7 @@ class PoseSpace3D:
         return "R3 x SO(3) (translations x rotations, q = -q)"
 
 
-class _Engine:
+class _Engine(_EdgesAndRefinement):
     """State of one 3D check: the pose space, the tree of cells, the edge set, the per-step geometries."""
 
     def __init__(self, scene: Scene3D):
@@ -494,9 +494,7 @@ class _Engine:
                     rows[0] * grow_rows ** (self.step_cap + 1)) <= MAX_SAMPLES:
                 self.step_cap += 1
         self.bbox = np.asarray(self.geom0.bbox_all, np.float64)
-        self.src = np.zeros(0, np.int64)
-        self._pruned_at = -1                 # tree size at the last prune_edges
-        self.dst = np.zeros(0, np.int64)
+        self._init_edges()
         self.cells = 0
         self.sdf = 0
         self.kernel_s = 0.0
@@ -611,40 +609,12 @@ class _Engine:
                 finer, splits = sch[:, d], sch[:, :d].any(1)
                 t.step[sid[finer]] += 1
                 new = t.split(sid[splits], sch[splits, :d])
-                redo = sid[finer & ~splits]
-                t.evaluated[redo] = False
-                self._mark_distant(new)
-                touched = np.concatenate([new[~t.distant[new]], redo])
-                self.evaluate(touched)
-                b = t.bounds[touched]
-                open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
-                if soft:
-                    open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
-                still_open.append(touched[open_])
+                still_open.append(self._evaluate_refined(new, sid[finer & ~splits], soft))
             ids = np.concatenate(still_open)
         return True
 
-    def add_edges(self, ids: np.ndarray) -> None:
-        ids = ids[~self.tree.queried[ids]]
-        if not len(ids):
-            return
-        s, d = self.space.neighbours(self.tree, ids)
-        self.tree.queried[ids] = True
-        again = np.zeros(self.tree.n, bool)        # cells listed before: their old edges are replaced
-        again[ids] = True
-        keep = ~again[self.src]
-        self.src = np.concatenate([self.src[keep], s])
-        self.dst = np.concatenate([self.dst[keep], d])
-
-    def prune_edges(self) -> None:
-        """Drop the edges of cells split since the last call (only a split makes a leaf a parent, and
-        every split adds cells: nothing to do while the tree has not grown)."""
-        t = self.tree
-        if self._pruned_at == t.n:
-            return
-        keep = t.leaf(self.src) & t.leaf(self.dst)
-        self.src, self.dst = self.src[keep], self.dst[keep]
-        self._pruned_at = t.n
+    def _neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.space.neighbours(self.tree, ids)
 
     def flood(self, seeds: np.ndarray, deadline: float):
         """Lazy flood of ``K⁺`` from ``seeds``: ``(k_over, reached, complete)`` masks over cell ids —

@@ -684,7 +684,57 @@ class Outcome:
     masks: dict
 
 
-class _Engine:
+class _EdgesAndRefinement:
+    """What the 2D and 3D engines share around their tree: the face-adjacency edge set of the leaves
+    (``src``–``dst`` pairs of cell ids; each leaf lists its neighbours once, by the engine's
+    ``_neighbours``, and again after a neighbour splits, its old edges then replaced; the edges of split
+    cells pruned) and the evaluation of the cells a refinement pass made. The engine supplies ``tree``,
+    ``_neighbours(ids)``, ``_mark_distant(ids)`` and ``evaluate(ids)``."""
+
+    def _init_edges(self) -> None:
+        self.src = np.zeros(0, np.int64)
+        self.dst = np.zeros(0, np.int64)
+        self._pruned_at = -1                 # tree size at the last prune_edges
+
+    def add_edges(self, ids: np.ndarray) -> None:
+        ids = ids[~self.tree.queried[ids]]
+        if not len(ids):
+            return
+        s, d = self._neighbours(ids)
+        self.tree.queried[ids] = True
+        again = np.zeros(self.tree.n, bool)        # cells listed before: their old edges are replaced
+        again[ids] = True
+        keep = ~again[self.src]
+        self.src = np.concatenate([self.src[keep], s])
+        self.dst = np.concatenate([self.dst[keep], d])
+
+    def prune_edges(self) -> None:
+        """Drop the edges of cells split since the last call (only a split makes a leaf a parent, and
+        every split adds cells: nothing to do while the tree has not grown)."""
+        t = self.tree
+        if self._pruned_at == t.n:
+            return
+        keep = t.leaf(self.src) & t.leaf(self.dst)
+        self.src, self.dst = self.src[keep], self.dst[keep]
+        self._pruned_at = t.n
+
+    def _evaluate_refined(self, new: np.ndarray, redo: np.ndarray, soft: bool) -> np.ndarray:
+        """Evaluate the children ``new`` of split cells and the cells ``redo`` whose sample spacing was
+        halved; the ids of those still on the boundary of the rigid condition (or, with ``soft``, of the
+        soft one)."""
+        t = self.tree
+        t.evaluated[redo] = False
+        self._mark_distant(new)
+        touched = np.concatenate([new[~t.distant[new]], redo])
+        self.evaluate(touched)
+        b = t.bounds[touched]
+        open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
+        if soft:
+            open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
+        return touched[open_]
+
+
+class _Engine(_EdgesAndRefinement):
     """State of one sparse check: the tree, the edge set, the per-step geometries. ``prep``: the
     prepared geometry of one or more hands (:func:`cagejax.caging.prepare_many`), ``hand``: which of
     them this check is of; ``spec``: the scene's :class:`cagejax.caging.GridSpec` (root cells, level
@@ -705,9 +755,7 @@ class _Engine:
         self.q = q[self.hand] if q.ndim == 2 else q
         self.period = prep.period
         self.geoms = {0: prep.geom}
-        self.src = np.zeros(0, np.int64)
-        self._pruned_at = -1                 # tree size at the last prune_edges
-        self.dst = np.zeros(0, np.int64)
+        self._init_edges()
         self.cells = 0
         self.sdf = 0
         self.deadline = math.inf          # wall-clock time (perf_counter) after which refinement stops
@@ -799,39 +847,12 @@ class _Engine:
             split[parents] = True
             t.queried[self.src[split[self.dst]]] = False
             redo = ids[finer & ~splits]
-            t.evaluated[redo] = False
             t.queried[redo] = False
-            self._mark_distant(new)
-            touched = np.concatenate([new[~t.distant[new]], redo])
-            self.evaluate(touched)
-            b = t.bounds[touched]
-            open_ = (b[:, LOWER_R] <= 0) & (b[:, UPPER_R] >= 0)
-            if soft:
-                open_ |= (b[:, LOWER_S] <= 0) & (b[:, UPPER_S] >= 0)
-            ids = touched[open_]
+            ids = self._evaluate_refined(new, redo, soft)
         return True
 
-    def add_edges(self, ids: np.ndarray) -> None:
-        ids = ids[~self.tree.queried[ids]]
-        if not len(ids):
-            return
-        s, d = self.tree.neighbours(ids)
-        self.tree.queried[ids] = True
-        again = np.zeros(self.tree.n, bool)        # cells listed before: their old edges are replaced
-        again[ids] = True
-        keep = ~again[self.src]
-        self.src = np.concatenate([self.src[keep], s])
-        self.dst = np.concatenate([self.dst[keep], d])
-
-    def prune_edges(self) -> None:
-        """Drop the edges of cells split since the last call (only a split makes a leaf a parent, and
-        every split adds cells: nothing to do while the tree has not grown)."""
-        t = self.tree
-        if self._pruned_at == t.n:
-            return
-        keep = t.leaf(self.src) & t.leaf(self.dst)
-        self.src, self.dst = self.src[keep], self.dst[keep]
-        self._pruned_at = t.n
+    def _neighbours(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.tree.neighbours(ids)
 
     def penetration(self, seeds: np.ndarray, deadline: float) -> tuple[float, float]:
         """The escape clearance of a closed cage (negative: the least penetration of the rigid parts an
