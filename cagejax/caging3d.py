@@ -623,7 +623,7 @@ class _Engine(_EdgesAndRefinement):
         return flood_from(self, seeds, deadline)
 
 
-def _focus(g: _Graph, kov, b, seeds, far) -> list:
+def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False) -> list:
     """Where refining helps first while ``K⁺`` leaks out with rotation cells, likelier first (local
     masks; translations only use the 2D engine's focus). Two paths from
     ``q_obj`` to the distant set (fewest hops): the *escape* path through the cells whose nominal
@@ -637,7 +637,13 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
     ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell), those on the leak paths
     and the deep ones (nominal below −1/8 of the cell's interval width) first: a closed wall of
     blocked cells can run where the penetration is deepest, and a cell whose centre is free is never
-    blocked. Then both paths, then the paths with their neighbours and the near cells."""
+    blocked. Then both paths, then the paths with their neighbours and the near cells.
+
+    ``stalled`` (the previous round lowered the upper bound ``U`` of the escape clearance by less
+    than 1 %): first the *channel* at ``U/2``, the near cells with upper bound at least ``U/2`` and
+    nominal clearance below it. A wall refined deepest first can leave the coarse cells of a wide
+    leak for many rounds (fig. 15's cup: ``U`` stayed at 17.6 mm for three rounds); only cells of
+    the channel can bring ``U`` below ``U/2``, the coarse ones first."""
     def along(value, paths=1):
         tau = g.bottleneck(kov, value, seeds, far)
         mask = np.zeros(g.m, bool)
@@ -652,7 +658,7 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
 
     nominal = b[:, NOMINAL_R]
     tau, escape = along(nominal)
-    _, leak = along(b[:, UPPER_R], LEAK_PATHS)
+    upper_tau, leak = along(b[:, UPPER_R], LEAK_PATHS)
     leak &= nominal < 0                       # a cell whose centre is free is never cut: refine the others
     both = escape | leak
     tube = both.copy()
@@ -667,6 +673,9 @@ def _focus(g: _Graph, kov, b, seeds, far) -> list:
     with np.errstate(invalid="ignore"):      # distant cells: infinite widths (never in the wall)
         depth = nominal / np.maximum(b[:, UPPER_R] - b[:, LOWER_R], 1e-12)     # < 0 in the wall: deeper if lower
     deep = wall & ((depth < -1 / 8) | leak)
+    if stalled:                               # the channel at U/2 (docstring)
+        half = 0.5 * upper_tau
+        return [near & (b[:, UPPER_R] >= half) & (nominal < half), deep, wall, both, tube, tube | near]
     return [deep, wall, both, tube, tube | near]
 
 
@@ -733,6 +742,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
 
     caged = soft = None
     t = eng.tree
+    prev_hi = math.inf
     while True:
         rounds += 1
         seeds_all = sp.containing(t, q_pos, q_rot)
@@ -788,7 +798,9 @@ def check3d(scene: Scene3D) -> CageResult3D:
             cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
         if reach_over and complete:
             if sp.k:
-                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far)] + [g.ids[cand]]
+                stalled = hi_esc > 0.99 * prev_hi
+                prev_hi = hi_esc
+                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled)] + [g.ids[cand]]
             else:                            # translations only: the 2D engine's focus
                 first, second = _local_focus(g, kov, b, sd, far)
                 choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]
