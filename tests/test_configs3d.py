@@ -51,7 +51,7 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
 # against it) still reaches the verdict.
 FAST_CHECK = {"fig15_sphere_u_gripper", "fig13_dumbbell_u_gripper"}
 BENCH_DECIDED = {"fig14_solid_cylinder_u_gripper", "fig11_dumbbell_finger_hand", "fig11_solid_cylinder_finger_hand",
-                 "fig11_hollow_cylinder_finger_hand", "fig9_torus_finger_hand"}
+                 "fig11_hollow_cylinder_finger_hand", "fig9_torus_finger_hand", "fig15_torus_u_gripper"}
 TEST_CAP_S = 300.0
 
 POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): covering error 0.75 mm
