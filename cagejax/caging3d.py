@@ -96,6 +96,7 @@ def _within(value, bounds):
 SUPPORTED_SHAPES = tuple(SHAPES_3D)      # every 3D shape of the library has a certified check
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 LEAK_PATHS = 32          # leak paths refined per round while a cage is being proved (_focus)
+STALL = 0.99             # a round that leaves the escape clearance's upper bound above STALL x its last value stalls (_focus)
 MAX_SAMPLES = 1 << 17     # object samples (and hand rows) per evaluation at the finest spacing step (cost, memory)
 CAPTURE_UNITS = {"translations": "m^3", "directions": "m^3*sr", "rotations": "m^3*SO(3) fraction"}
 
@@ -798,7 +799,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
             cand = inner & (rigid_boundary | (soft_boundary if open_soft else False))
         if reach_over and complete:
             if sp.k:
-                stalled = hi_esc > 0.99 * prev_hi
+                stalled = hi_esc > STALL * prev_hi
                 prev_hi = hi_esc
                 choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled)] + [g.ids[cand]]
             else:                            # translations only: the 2D engine's focus

@@ -186,4 +186,20 @@ def test_rod_leaves_the_box_only_by_turning():
     assert abs(_axis(w[0][3:])[1]) > 0.9                    # starts along y
     in_hole = [p for p in w if 0.03 <= p[0] <= 0.04]
     assert in_hole and all(abs(_axis(p[3:])[0]) > 0.7 for p in in_hole)   # crosses the wall along x
+    # every pose of the chain is free, seen without the engine: points all over the rod's surface
+    # (sides and flat ends) lie outside every wall at each cell centre, by the walls' exact SDFs
+    scene = scene_from_dict(rod_config(0.028))
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 96, endpoint=False), np.linspace(-0.0225, 0.0225, 91))
+    side = np.stack([0.005 * np.cos(u), 0.005 * np.sin(u), v], -1).reshape(-1, 3)
+    rr, u2 = np.meshgrid(np.linspace(0, 0.005, 6), np.linspace(0, 2 * np.pi, 48, endpoint=False))
+    ends = [np.stack([rr * np.cos(u2), rr * np.sin(u2), np.full_like(rr, z)], -1).reshape(-1, 3) for z in (-0.0225, 0.0225)]
+    pts = np.concatenate([side] + ends)
+    walls = scene.hand.rigid_parts()
+    for p in w:
+        d = _axis(p[3:])                                     # the rod's axis (a body of revolution)
+        e1 = np.cross(d, [1.0, 0, 0] if abs(d[0]) < 0.9 else [0, 1.0, 0])
+        e1 /= np.linalg.norm(e1)
+        frame = np.stack([e1, np.cross(d, e1), d], 1)
+        placed = pts @ frame.T + p[:3]
+        assert float(np.min(np.asarray(walls.sdf(placed)))) > 0, p
     assert res.stats["capture_measure_unit"] == "m^3*sr" and "S2" in res.stats["pose_space"]
