@@ -180,7 +180,8 @@ def test_rod_leaves_the_box_only_by_turning():
     # the rod (45 mm long, 10 mm thick) lies along y; the hole (28 mm square, 39.6 mm across its diagonal)
     # is narrower than the rod is long, so no translation at this orientation gets it out; turned along x
     # it slides through
-    res = cagejax.check(scene_from_dict(rod_config(0.028)))
+    scene = scene_from_dict(rod_config(0.028))
+    res = cagejax.check(scene)
     assert res.verdict == "not_caged", res.to_json()
     w = res.witness
     assert abs(_axis(w[0][3:])[1]) > 0.9                    # starts along y
@@ -188,7 +189,6 @@ def test_rod_leaves_the_box_only_by_turning():
     assert in_hole and all(abs(_axis(p[3:])[0]) > 0.7 for p in in_hole)   # crosses the wall along x
     # every pose of the chain is free, seen without the engine: points all over the rod's surface
     # (sides and flat ends) lie outside every wall at each cell centre, by the walls' exact SDFs
-    scene = scene_from_dict(rod_config(0.028))
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 96, endpoint=False), np.linspace(-0.0225, 0.0225, 91))
     side = np.stack([0.005 * np.cos(u), 0.005 * np.sin(u), v], -1).reshape(-1, 3)
     rr, u2 = np.meshgrid(np.linspace(0, 0.005, 6), np.linspace(0, 2 * np.pi, 48, endpoint=False))
