@@ -624,7 +624,7 @@ class _Engine(_EdgesAndRefinement):
         return flood_from(self, seeds, deadline)
 
 
-def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False) -> list:
+def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: float | None = None) -> list:
     """Where refining helps first while ``K⁺`` leaks out with rotation cells, likelier first (local
     masks; translations only use the 2D engine's focus). Two paths from
     ``q_obj`` to the distant set (fewest hops): the *escape* path through the cells whose nominal
@@ -644,22 +644,18 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False) -> list:
     than 1 %): first the *channel* at ``U/2``, the near cells with upper bound at least ``U/2`` and
     nominal clearance below it. A wall refined deepest first can leave the coarse cells of a wide
     leak for many rounds (fig. 15's cup: ``U`` stayed at 17.6 mm for three rounds); only cells of
-    the channel can bring ``U`` below ``U/2``, the coarse ones first."""
-    def along(value, paths=1):
-        tau = g.bottleneck(kov, value, seeds, far)
+    the channel can bring ``U`` below ``U/2``, the coarse ones first. ``upper_tau``: ``U`` where the
+    caller has it (the upper bottleneck of ``b``), not computed again."""
+    def along(value, paths=1, tau=None):
+        tau = g.bottleneck(kov, value, seeds, far) if tau is None else tau
         mask = np.zeros(g.m, bool)
-        room = kov & (value >= tau)
-        for _ in range(paths if math.isfinite(tau) else 0):
-            path = g.path(room, seeds, far)
-            if path is None:
-                break
-            mask[path] = True
-            room[path[1:-1]] = False          # the next path avoids this one's inner cells
+        for path in g.paths(kov & (value >= tau), seeds, far, paths if math.isfinite(tau) else 0):
+            mask[path] = True                 # each path avoids the inner cells of those before
         return tau, mask
 
     nominal = b[:, NOMINAL_R]
     tau, escape = along(nominal)
-    upper_tau, leak = along(b[:, UPPER_R], LEAK_PATHS)
+    upper_tau, leak = along(b[:, UPPER_R], LEAK_PATHS, upper_tau)
     leak &= nominal < 0                       # a cell whose centre is free is never cut: refine the others
     both = escape | leak
     tube = both.copy()
@@ -801,7 +797,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
             if sp.k:
                 stalled = hi_esc > STALL * prev_hi
                 prev_hi = hi_esc
-                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled)] + [g.ids[cand]]
+                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled, hi_esc)] + [g.ids[cand]]
             else:                            # translations only: the 2D engine's focus
                 first, second = _local_focus(g, kov, b, sd, far)
                 choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]

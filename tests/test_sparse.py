@@ -186,6 +186,49 @@ def test_bottleneck_matches_threshold_search(seed):
     assert g.bottleneck(np.ones(g.m, bool), v, seeds, goals) == best
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_paths_are_fewest_hops_and_avoid_each_other(seed):
+    """Each of the successive paths runs between a seed and a goal through joined cells of the mask
+    left by those before it (their inner cells taken out), with as few hops as a breadth-first search
+    of that mask (``scipy.ndimage`` distance layers, independent of the graph code) allows; the next
+    path exists exactly while that search still reaches a goal."""
+    rng = np.random.default_rng(seed)
+    shape = (12, 10, 3)
+    n = int(np.prod(shape))
+    idx = np.arange(n).reshape(shape)
+    src = np.concatenate([idx[1:].ravel(), idx[:, 1:].ravel(), idx[..., 1:].ravel()])
+    dst = np.concatenate([idx[:-1].ravel(), idx[:, :-1].ravel(), idx[..., :-1].ravel()])
+    mask = rng.random(n) < 0.8
+    seeds_all = idx[0, :2].ravel()
+    mask[seeds_all] = True
+    g = sp._Graph(n, src, dst, np.ones(n, bool))
+    goals = np.zeros(n, bool)
+    goals[idx[-1].ravel()] = True
+    found = g.paths(mask, seeds_all, goals, 6)
+    room = mask.copy()
+    edges = set(zip(g.a.tolist(), g.b.tolist()))
+    for k in range(7):
+        # hop distances from the seeds inside room, layer by layer with a 3D cross
+        grid = room.reshape(shape)
+        dist = np.full(shape, np.inf)
+        front = np.zeros(shape, bool)
+        front.flat[seeds_all[room[seeds_all]]] = True
+        step = 0
+        while front.any():
+            dist[front] = step
+            front = scipy.ndimage.binary_dilation(front, iterations=1) & grid & np.isinf(dist)
+            step += 1
+        best = np.min(dist.ravel()[goals], initial=np.inf)
+        if k == len(found):
+            assert not np.isfinite(best)            # no path left once the search has none
+            break
+        p = found[k]
+        assert len(p) - 1 == best and p[0] in seeds_all and goals[p[-1]] and room[p].all()
+        assert all((min(u, v), max(u, v)) in edges for u, v in zip(p[:-1], p[1:]))
+        room[p[1:-1]] = False
+    assert len(found) >= 2
+
+
 def _periodic_label(mask):
     """Connected components of ``mask`` (face connectivity) with the last axis periodic, by
     ``scipy.ndimage.label`` plus merging the labels across the wrap."""

@@ -439,6 +439,13 @@ class _Tree:
 # graph helpers
 
 
+def _weak(g) -> tuple[int, np.ndarray]:
+    """Connected components of the undirected graph whose edges ``g`` (a sparse matrix) holds in either
+    direction, once or twice: the weak components of ``g`` read as directed (the same components as an
+    undirected search, without the symmetrised copy that one makes first)."""
+    return connected_components(g, directed=True, connection="weak")
+
+
 def _components(n: int, src: np.ndarray, dst: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     """Component labels (``[n]``, -1 outside ``nodes``) of the graph on the boolean mask ``nodes``
     with undirected edges ``src``–``dst`` (edges leaving ``nodes`` dropped)."""
@@ -448,7 +455,7 @@ def _components(n: int, src: np.ndarray, dst: np.ndarray, nodes: np.ndarray) -> 
     local[idx] = np.arange(len(idx))
     a, b = local[src[keep]], local[dst[keep]]
     g = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(len(idx), len(idx))).tocsr()
-    _, lab = connected_components(g, directed=False)
+    _, lab = _weak(g)
     out = np.full(n, -1, np.int64)
     out[idx] = lab
     return out
@@ -485,8 +492,7 @@ def _widest(value, a, b, is_seed, is_goal) -> float:
         up = value >= tau
         e = up[a] & up[b]
         k = len(value)
-        ncomp, lab = connected_components(coo_matrix((np.ones(int(e.sum()), np.int32), (a[e], b[e])), shape=(k, k)).tocsr(),
-                                          directed=False)
+        ncomp, lab = _weak(coo_matrix((np.ones(int(e.sum()), np.int32), (a[e], b[e])), shape=(k, k)).tocsr())
         has_seed = np.zeros(ncomp, bool)
         has_seed[lab[is_seed & up]] = True
         has_goal = np.zeros(ncomp, bool)
@@ -585,7 +591,7 @@ class _Graph:
         out = np.zeros(self.m, bool)
         if not len(seeds):
             return out
-        _, lab = connected_components(self._csr(mask), directed=False)
+        _, lab = _weak(self._csr(mask))
         return np.isin(lab, lab[seeds]) & mask
 
     def bottleneck(self, mask, value, seeds, goals) -> float:
@@ -604,29 +610,57 @@ class _Graph:
         is_seed[local[seeds]] = True
         return _widest(np.asarray(value, np.float64)[idx], local[self.a[keep]], local[self.b[keep]], is_seed, goals[idx])
 
+    def _symmetric(self, mask):
+        """The adjacency matrix of the edges inside ``mask``, both directions, unit weights (float): a
+        search reads it as a directed graph and makes no transposed copy first."""
+        up = self._csr(mask).astype(np.float64)
+        return (up + up.T).tocsr()              # a merge of sorted rows, no sort
+
     def hops(self, mask, seeds) -> np.ndarray:
         """Hop distance inside ``mask`` from the nearest seed (inf where not reached)."""
         seeds = seeds[mask[seeds]]
         if not len(seeds):
             return np.full(self.m, np.inf)
-        return dijkstra(self._csr(mask), directed=False, indices=seeds, unweighted=True, min_only=True)
+        return dijkstra(self._symmetric(mask), directed=True, indices=seeds, min_only=True)
 
     def path(self, mask, seeds, goals) -> np.ndarray | None:
         """A fewest-hop path inside ``mask`` from a seed to a goal: local ids, seed first; None if none."""
-        seeds = seeds[mask[seeds]]
-        if not len(seeds):
-            return None
-        dist, pred, _ = dijkstra(self._csr(mask), directed=False, indices=seeds, unweighted=True,
-                                 min_only=True, return_predecessors=True)
-        ends = np.flatnonzero(goals & np.isfinite(dist))
-        if not len(ends):
-            return None
-        cur = int(ends[np.argmin(dist[ends])])
-        out = [cur]
-        while pred[cur] >= 0:
-            cur = int(pred[cur])
-            out.append(cur)
-        return np.array(out[::-1], np.int64)
+        found = self.paths(mask, seeds, goals, 1)
+        return found[0] if found else None
+
+    def paths(self, mask, seeds, goals, count: int) -> list:
+        """Up to ``count`` fewest-hop paths inside ``mask`` from a seed to a goal (local ids, seed first),
+        each avoiding the inner cells of those before it. One matrix (:meth:`_symmetric`) serves them
+        all: a used cell's edges get infinite weight instead of a new matrix per path."""
+        out = []
+        if count <= 0:
+            return out
+        g = self._symmetric(mask)
+        row = None                              # the row of each stored edge, once a second path is wanted
+        room = mask.copy()
+        while len(out) < count:
+            start = seeds[room[seeds]]
+            if not len(start):
+                break
+            dist, pred, _ = dijkstra(g, directed=True, indices=start, min_only=True, return_predecessors=True)
+            ends = np.flatnonzero(goals & np.isfinite(dist))
+            if not len(ends):
+                break
+            cur = int(ends[np.argmin(dist[ends])])
+            path = [cur]
+            while pred[cur] >= 0:
+                cur = int(pred[cur])
+                path.append(cur)
+            out.append(np.array(path[::-1], np.int64))
+            if len(out) == count:
+                break
+            if row is None:
+                row = np.repeat(np.arange(self.m), np.diff(g.indptr))
+            used = np.zeros(self.m, bool)
+            used[out[-1][1:-1]] = True
+            room &= ~used
+            g.data[used[row] | used[g.indices]] = np.inf
+        return out
 
 
 # --------------------------------------------------------------------------------------------------
@@ -925,6 +959,7 @@ def flood_from(eng, seeds: np.ndarray, deadline: float):
     (``reached`` = ``K⁺`` and the leaves next to it) and whether it ran to its end."""
     t = eng.tree
     eng.evaluate(seeds[~t.evaluated[seeds]])
+    k_inner = None
     while True:
         n = t.n
         leaf = t.child[:n] < 0
@@ -933,7 +968,10 @@ def flood_from(eng, seeds: np.ndarray, deadline: float):
         eng.prune_edges()
         # flood through passable cells; distant cells are reached but not expanded
         inner = passable & ~t.distant[:n]
-        k_inner = _reached(n, eng.src, eng.dst, inner, seeds)
+        if k_inner is None:
+            k_inner = _reached(n, eng.src, eng.dst, inner, seeds)
+        else:
+            k_inner = _grown(k_inner, eng.src, eng.dst, inner, seeds)
         mark = np.zeros(n, bool)
         mark[eng.dst[k_inner[eng.src]]] = True
         nb = np.flatnonzero(mark)
@@ -949,6 +987,19 @@ def flood_from(eng, seeds: np.ndarray, deadline: float):
     reached[nb] = True
     reached[seeds] = True
     return k_inner | (reached & passable), reached, complete
+
+
+def _grown(k_old: np.ndarray, src, dst, nodes, seeds) -> np.ndarray:
+    """:func:`_reached` of ``seeds`` through ``nodes`` where the graph has only gained nodes and edges
+    since ``k_old`` was the reached set (no cell split, as between two evaluations of one flood): ``k_old``
+    and what joins it through the edges not inside it. A path from ``k_old`` to a new cell leaves it
+    by such an edge, so only those are searched, not the whole graph again."""
+    k = np.zeros(len(nodes), bool)
+    k[:len(k_old)] = k_old
+    e = nodes[src] & nodes[dst] & ~(k[src] & k[dst])
+    s, d = src[e], dst[e]
+    start = np.concatenate([s[k[s]], d[k[d]], seeds])
+    return k | _reached(len(nodes), s, d, nodes, np.unique(start))
 
 
 def _interval_width(b) -> float:
