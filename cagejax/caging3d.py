@@ -208,17 +208,15 @@ def pose_space_kind(shape: Shape3D) -> tuple[str, bool]:
 def _quat_from_z(d: np.ndarray) -> np.ndarray:
     """``[N, 4]``: the shortest rotation taking z to the unit directions ``d[N, 3]`` (a half turn about x
     for ``d = −z``), float64."""
+    from .poses import quaternion
     d = np.asarray(d, np.float64).reshape(-1, 3)
-    q = np.stack([1.0 + d[:, 2], -d[:, 1], d[:, 0], np.zeros(len(d))], 1)
-    opposite = q[:, 0] < 1e-9
-    q[opposite] = [0.0, 1.0, 0.0, 0.0]
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
+    return quaternion.between(np.array([0.0, 0.0, 1.0]), d, tol=1e-9, half_turn_axis=np.array([1.0, 0.0, 0.0]))
 
 
 def _rotate_z(q) -> np.ndarray:
     """``R(q)·z`` of a unit quaternion ``q[4]`` (the axis of a body of revolution), float64."""
-    w, x, y, z = (float(v) for v in q)
-    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    from .poses import quaternion
+    return quaternion.to_matrix(np.asarray(q, np.float64))[..., :, 2]
 
 
 _GL = np.polynomial.legendre.leggauss(4)

@@ -20,27 +20,8 @@ import math
 
 import numpy as np
 
+from . import quaternion
 from .so3_cells import CubeSurfaceCells
-
-
-def _qmul(p, q):
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        -1,
-    )
-
-
-def _axis_angle(axis, angle):
-    axis = np.asarray(axis, np.float64)
-    axis = axis / np.linalg.norm(axis)
-    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
 
 
 def rotation_distance(p, q):
@@ -65,7 +46,7 @@ def generate_group(generators, limit: int = 120) -> np.ndarray:
         new = []
         for a in frontier:
             for g in gens:
-                c = canon(_qmul(a, g))
+                c = canon(quaternion.multiply(a, g))
                 if all(abs(np.dot(c, e)) < 1 - 1e-9 for e in elems):
                     elems.append(c)
                     new.append(c)
@@ -81,8 +62,8 @@ def cuboid_symmetry(sides, rtol: float = 1e-9) -> np.ndarray:
     about the third axis), 24 for a cube."""
     s = [float(v) for v in sides]
     eq = [math.isclose(s[(i + 1) % 3], s[(i + 2) % 3], rel_tol=rtol) for i in range(3)]  # section ⟂ axis i
-    gens = [_axis_angle(np.eye(3)[i], math.pi) for i in range(3)]
-    gens += [_axis_angle(np.eye(3)[i], math.pi / 2) for i in range(3) if eq[i]]
+    gens = [quaternion.from_axis_angle(np.eye(3)[i], math.pi) for i in range(3)]
+    gens += [quaternion.from_axis_angle(np.eye(3)[i], math.pi / 2) for i in range(3) if eq[i]]
     return generate_group(gens)
 
 
@@ -106,13 +87,13 @@ class SymmetryZones:
     def zone_index(self, q) -> np.ndarray:
         """Index ``j`` of the group element with ``q·g_j`` canonical (so ``q`` lies in zone ``Z·g_j⁻¹``)."""
         q = np.asarray(q, np.float64)
-        w = np.abs(_qmul(q[..., None, :], self.group)[..., 0])  # [..., |G|]
+        w = np.abs(quaternion.multiply(q[..., None, :], self.group)[..., 0])  # [..., |G|]
         return np.argmax(w, axis=-1)
 
     def canonical(self, q) -> np.ndarray:
         """The canonical representative ``q·g_j`` of ``q``'s orbit (``w ≥ 0``), ``[..., 4]``."""
         q = np.asarray(q, np.float64)
-        r = _qmul(q, self.group[self.zone_index(q)])
+        r = quaternion.multiply(q, self.group[self.zone_index(q)])
         return np.where(r[..., :1] < 0, -r, r)
 
     def in_zone(self, q) -> np.ndarray:
@@ -146,7 +127,7 @@ class SymmetryZones:
         a cell when the group does not preserve the grid): the cover of the ball of the cell's radius
         about ``centre·g_j`` (right multiplication is an isometry, so the image lies in that ball)."""
         c = cells.centre(level, cell)
-        return cells.cells_meeting_ball(level, _qmul(c, self.group[j]), float(cells.radius(level, cell)))
+        return cells.cells_meeting_ball(level, quaternion.multiply(c, self.group[j]), float(cells.radius(level, cell)))
 
     def may_meet_zone(self, cells: CubeSurfaceCells, level: int, index) -> np.ndarray:
         """Conservative: False only for cells that certainly hold no rotation of the canonical zone."""

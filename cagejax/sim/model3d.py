@@ -70,6 +70,7 @@ import math
 import jax
 import numpy as np
 
+from ..poses import quaternion
 from ..shapes3d.base import DEFAULT_DEVIATION, polygon_count, sagitta
 from ..shapes3d.torus import Torus
 from ..spec import ParamError
@@ -98,35 +99,8 @@ def _num(*v) -> str:
     return " ".join(f"{float(x):.9g}" for x in v)
 
 
-# --- small rigid-motion helpers (host, float64, quaternions w x y z) -----------------------------
-
-def _qmul(a, b) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
-
-
-def _qconj(q) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def _qmat(q) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def _quat_between(u, v) -> np.ndarray:
-    """Unit quaternion of the shortest rotation taking unit ``u`` to unit ``v``."""
-    c = float(np.dot(u, v))
-    if c < -1 + 1e-12:                      # opposite: a half turn about any perpendicular axis
-        a = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])
-        a /= np.linalg.norm(a)
-        return np.array([0.0, *a])
-    q = np.array([1.0 + c, *np.cross(u, v)])
-    return q / np.linalg.norm(q)
+# host, float64: the quaternion arithmetic of cagejax.poses.quaternion with NumPy (w x y z)
+_qmat = quaternion.to_matrix        # cagejax.sim.verify imports it by this name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,10 +116,10 @@ class Frame:
 
     def inverse_point(self, p) -> np.ndarray:
         """Points ``p[..., 3]`` (outer frame) in this frame's coordinates."""
-        return (np.asarray(p, float) - self.pos) @ _qmat(self.quat)
+        return (np.asarray(p, float) - self.pos) @ quaternion.to_matrix(self.quat)
 
     def inverse_quat(self, q) -> np.ndarray:
-        return _qmul(_qconj(self.quat), np.asarray(q, float))
+        return quaternion.multiply(quaternion.conjugate(self.quat), np.asarray(q, float))
 
     def relative_to(self, parent: "Frame") -> "Frame":
         """This frame expressed in ``parent``'s coordinates."""
@@ -188,7 +162,7 @@ def part_geoms(kind: str, row, max_deviation: float = DEFAULT_DEVIATION) -> tupl
     if kind == "tori":
         c, axis, big, small = r[0:3], r[3:6] / np.linalg.norm(r[3:6]), r[6], r[7]
         dec = Torus.build(big, small).decomposition(max_deviation)
-        rot = _qmat(_quat_between(np.array([0.0, 0, 1]), axis))
+        rot = quaternion.to_matrix(quaternion.between(np.array([0.0, 0, 1]), axis, tol=1e-12))
         out = []
         for g in dec.geoms:
             ends = np.reshape(g["fromto"], (2, 3)) @ rot.T + c

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ..poses import quaternion
 from .spec import VerifySpec
 
 ROBOT_TESTS = ("drop", "push", "shake", "transport")
@@ -249,31 +250,6 @@ def controls(t, env: dict, spec: VerifySpec, xp):
     return ctrl, force
 
 
-def _quat_of_rotvec(v, xp):
-    """Unit quaternions ``[..., 4]`` (w x y z) of rotation vectors ``v[..., 3]`` (axis × angle, rad)."""
-    a = xp.sqrt(xp.sum(v * v, -1))
-    half = xp.where(a > 1e-9, xp.sin(0.5 * a) / xp.where(a > 1e-9, a, 1.0), 0.5)
-    return xp.concatenate([xp.cos(0.5 * a)[..., None], v * half[..., None]], -1)
-
-
-def _qmul(a, b, xp):
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return xp.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
-
-
-def _qconj(q, xp):
-    return q * xp.asarray(np.array([1.0, -1.0, -1.0, -1.0]), q.dtype)
-
-
-def _qrotate(q, v, xp):
-    """Rotate vectors ``v[..., 3]`` by unit quaternions ``q[..., 4]``."""
-    w, u = q[..., :1], q[..., 1:]
-    t = 2.0 * xp.cross(u, v)
-    return v + w * t + xp.cross(u, t)
-
-
 def hand_pose_3d(t, env: dict, spec: VerifySpec, xp):
     """Pose of the hand's path (the mocap target the hand base is welded to, which follows it about
     8 ms behind, see :mod:`cagejax.sim.model3d`) at times ``t[B]`` (s): ``(pos[B, 3] m, quat[B, 4])`` in the world
@@ -293,7 +269,7 @@ def hand_pose_3d(t, env: dict, spec: VerifySpec, xp):
     r0, r1 = xp.take_along_axis(wr, i0, 1)[:, 0], xp.take_along_axis(wr, i0 + 1, 1)[:, 0]
     m = env["move"][:, None]
     pos = pos + m * (p0 + s * (p1 - p0))
-    quat = _quat_of_rotvec(m * (r0 + s * (r1 - r0)), xp)
+    quat = quaternion.from_rotvec(m * (r0 + s * (r1 - r0)), xp)
     return pos, quat
 
 
@@ -379,11 +355,11 @@ def pose_in_hand(t, qpos, env: dict, layout: dict, spec: VerifySpec, xp):
         hq = layout["qpos_hand"]
         hpos, hquat = qpos[:, hq[:3]], qpos[:, hq[3:7]]
         hquat = hquat / xp.sqrt(xp.sum(hquat * hquat, -1, keepdims=True))
-        inv = _qconj(hquat, xp)
-        p = _qrotate(inv, qpos[:, ob[:3]] - hpos, xp)
+        inv = quaternion.conjugate(hquat, xp)
+        p = quaternion.rotate(inv, qpos[:, ob[:3]] - hpos, xp)
         q = qpos[:, ob[3:7]]
         q = q / xp.sqrt(xp.sum(q * q, -1, keepdims=True))
-        return p, _qmul(inv, q, xp)
+        return p, quaternion.multiply(inv, q, xp)
     anchor = env["anchor_closed"] + qpos[:, layout["qpos_anchor"]]
     trans, ang = hand_frame(anchor, env["anchor_closed"], xp)
     p = _rot(-ang, qpos[:, ob[:2]] - trans, xp)
@@ -398,7 +374,7 @@ def rotation_between(ref, r, env: dict, xp):
     if dimension_of(env) == 2:
         d = r[:, 0] - ref[:, 0]
         return xp.abs(xp.arctan2(xp.sin(d), xp.cos(d)))
-    delta = _qmul(_qconj(ref, xp), r, xp)
+    delta = quaternion.multiply(quaternion.conjugate(ref, xp), r, xp)
     kind = env["sym_kind"]
     best = xp.max(xp.abs(xp.sum(env["sym_group"] * delta[:, None, :], -1)), -1)
     finite = 2.0 * xp.arccos(xp.clip(best, 0.0, 1.0))
