@@ -79,7 +79,7 @@ import numpy as np
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
     _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from
-from .poses import rotation_factor
+from .poses import quaternion, rotation_factor
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
 from .shapes3d.base import Shape3D
@@ -208,14 +208,12 @@ def pose_space_kind(shape: Shape3D) -> tuple[str, bool]:
 def _quat_from_z(d: np.ndarray) -> np.ndarray:
     """``[N, 4]``: the shortest rotation taking z to the unit directions ``d[N, 3]`` (a half turn about x
     for ``d = −z``), float64."""
-    from .poses import quaternion
     d = np.asarray(d, np.float64).reshape(-1, 3)
     return quaternion.between(np.array([0.0, 0.0, 1.0]), d, tol=1e-9, half_turn_axis=np.array([1.0, 0.0, 0.0]))
 
 
 def _rotate_z(q) -> np.ndarray:
     """``R(q)·z`` of a unit quaternion ``q[4]`` (the axis of a body of revolution), float64."""
-    from .poses import quaternion
     return quaternion.to_matrix(np.asarray(q, np.float64))[..., :, 2]
 
 

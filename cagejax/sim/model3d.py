@@ -100,7 +100,6 @@ def _num(*v) -> str:
 
 
 # host, float64: the quaternion arithmetic of cagejax.poses.quaternion with NumPy (w x y z)
-_qmat = quaternion.to_matrix        # cagejax.sim.verify imports it by this name
 
 
 @dataclasses.dataclass(frozen=True)

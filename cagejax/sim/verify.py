@@ -7,6 +7,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..poses.quaternion import to_matrix
 from ..spec import ParamError
 from . import backends, protocol
 from .model import build_model
@@ -21,9 +22,8 @@ DECIDED = ("grasp", "cage_only", "not_caged")      # the verdicts the agreements
 def _hand_down(scene) -> np.ndarray:
     """The world's gravity direction (−z of the world) in the hand frame of a 3D scene: the inverse
     rotation of its ``hand_pose`` quaternion applied to (0, 0, −1)."""
-    from .model3d import _qmat
     q = np.asarray(scene.hand_pose[3:7], np.float64)
-    return _qmat(q / np.linalg.norm(q)).T @ np.array([0.0, 0.0, -1.0])
+    return to_matrix(q / np.linalg.norm(q)).T @ np.array([0.0, 0.0, -1.0])
 
 
 def build(scene, spec: VerifySpec) -> tuple[str, dict]:
