@@ -99,9 +99,6 @@ def _num(*v) -> str:
     return " ".join(f"{float(x):.9g}" for x in v)
 
 
-# host, float64: the quaternion arithmetic of cagejax.poses.quaternion with NumPy (w x y z)
-
-
 @dataclasses.dataclass(frozen=True)
 class Frame:
     """A rigid frame: ``p ↦ R(quat) p + pos`` (m)."""
