@@ -9,9 +9,13 @@
   its mid-plane, so ``d`` and ``−d`` are the same pose and the directions are S²/±, the projective
   plane). A direction ``d`` is placed by the shortest rotation taking z to ``d``.
 - a finite group (cuboid, general ellipsoid): C-space = translations × SO(3), unit quaternions with
-  ``q ≡ −q``. The whole of SO(3) is covered; the symmetric copies ``q·g`` of a pose are explored
-  as distinct points (sound: a path of the quotient lifts to SO(3), so caging and escape are the same
-  questions there; the cost is ``|G|`` times that of one zone).
+  ``q ≡ −q``. A group holding the half turns about the object's x, y and z axes (``i, j, k``: every
+  cuboid and general ellipsoid) is reduced to SO(3)/D2: right multiplication by ``i, j, k`` permutes
+  and negates the quaternion's components, so face 0 of the quaternion cube is one zone and its sides
+  are glued to each other by exact signed permutations of the cells (:func:`_half_turn_folds`). The
+  group's other copies ``q·g`` of a pose are explored as distinct points (sound: a path of the quotient
+  lifts to SO(3), so caging and escape are the same questions there; the cost is ``|G|/4`` times that
+  of one zone, ``|G|`` without the half turns).
 
 Rotation cells are the cube-surface cells of :mod:`cagejax.poses.so3_cells` (directions: the 6 or 3
 faces of the cube-sphere; rotations: the 4 faces of the quaternion cube), with exact per-cell
@@ -23,7 +27,8 @@ per axis times the rotation cells at level 0 of base ``rotation_base``.
 rotation cell and translation boxes sharing a face piece, or same translation box and rotation cells
 sharing a facet piece — inside one cube face by integer boxes, across cube faces (and across the
 ``q ≡ −q`` / ``d ≡ −d`` identification) by the explicit gluing of
-:class:`cagejax.poses.so3_cells.CubeSurfaceCells` applied to integer boxes at the finest level.
+:class:`cagejax.poses.so3_cells.CubeSurfaceCells` applied to integer boxes at the finest level, and
+with the half turns folded back onto face 0.
 Every joined pair's closed pose sets meet (a certainly free chain is a continuous free path), and
 the leaves whose closures hold any one pose are joined among themselves through such facets (a
 product of translation boxes and rotation cells, each facet-connected around a point), so a
@@ -65,7 +70,8 @@ Gauss–Legendre quadrature per cell).
 quaternion (MuJoCo order) in the hand frame; ``hand_pose`` the same for the hand in the world. The
 check works in the hand frame, so ``hand_pose`` changes nothing it computes; ``q`` and ``−q`` are the
 same pose. ``witness``: ``[L, 3]`` translations for the sphere, ``[L, 7]`` poses
-``(x, y, z, qw, qx, qy, qz)`` otherwise (cell centres, hand frame).
+``(x, y, z, qw, qx, qy, qz)`` otherwise (cell centres, hand frame; with the half turns lifted to one
+continuous chain of SO(3) from ``q_obj``: :meth:`PoseSpace3D.lift`).
 """
 
 from __future__ import annotations
@@ -205,6 +211,29 @@ def pose_space_kind(shape: Shape3D) -> tuple[str, bool]:
                            "tuple of unit quaternions")
 
 
+def has_half_turns(group) -> bool:
+    """Whether the rotation group ``group[G, 4]`` (unit quaternions) holds the half turns about the
+    object's x, y and z axes (``±i, ±j, ±k``): every cuboid and general ellipsoid centred on its origin."""
+    g = np.abs(np.asarray(group, np.float64).reshape(-1, 4))
+    return all(bool(np.any(g[:, m] > 1 - 1e-9)) for m in (1, 2, 3))
+
+
+def _half_turn_folds(rot: CubeSurfaceCells) -> dict:
+    """``{m: (perm[3], sign[3])}`` for the faces ``m = 1, 2, 3`` of the quaternion cube: right
+    multiplication by the half turn ``h = e_m`` (i, j or k) maps face ``m`` onto face 0 as the signed
+    permutation ``u'_j = sign_j · u_perm_j`` of the face coordinates (``q·h`` permutes and negates the
+    components of ``q``; the face centre ``e_m`` goes to ``e_m² = −1 ≡ 1``). On integer boxes of ``N``
+    intervals per coordinate a negated coordinate's ``[lo, hi)`` becomes ``[N − hi, N − lo)`` (the cuts
+    are odd in ``u``), so cells go to cells of the same level and radius."""
+    e = np.eye(4)
+    out = {}
+    for m in (1, 2, 3):
+        img = -quaternion.multiply(e[rot._others(m)], e[m])            # [3, 4]: the face's axes, moved
+        perm = np.argmax(np.abs(img[:, 1:]), axis=0)
+        out[m] = (perm, np.rint(img[perm, 1 + np.arange(3)]).astype(np.int64))
+    return out
+
+
 def _quat_from_z(d: np.ndarray) -> np.ndarray:
     """``[N, 4]``: the shortest rotation taking z to the unit directions ``d[N, 3]`` (a half turn about x
     for ``d = −z``), float64."""
@@ -233,8 +262,9 @@ class PoseSpace3D:
     level). The tree only stores and splits integer boxes; geometry, adjacency and measures are here."""
 
     def __init__(self, kind: str, flip: bool, lower, root_width, root_shape, t_levels: int, rho: float,
-                 base: int, r_levels: int):
+                 base: int, r_levels: int, half_turns: bool = False):
         self.kind = kind
+        self.half_turns = bool(half_turns and kind == "rotations")
         self.radius = float(rho)
         self.lower = np.asarray(lower, np.float64)
         self.root_width = np.asarray(root_width, np.float64)
@@ -248,13 +278,19 @@ class PoseSpace3D:
             self.r_max = int(r_levels)
             self.base = int(base)
             self.N = self.rot.side(self.r_max)
-        r_shape = () if not self.k else (self.rot.faces * self.base,) + (self.base,) * (self.k - 1)
+        # with the half turns about the object's axes (SO(3)/D2) only the quaternion cube's face 0 has cells
+        self.faces = 0 if not self.k else (1 if self.half_turns else self.rot.faces)
+        self._folds = _half_turn_folds(self.rot) if self.half_turns else None
+        r_shape = () if not self.k else (self.faces * self.base,) + (self.base,) * (self.k - 1)
         d = 3 + self.k
         self.tree_space = PlanarCells(tuple(self.lower) + (0.0,) * self.k, tuple(self.root_width) + (1.0,) * self.k,
                                       self.t_root + r_shape, (False,) * d, (self.t_max,) * 3 + (self.r_max,) * self.k,
                                       self.radius, 3)
         self.t_upr = 1 << self.t_max
         self.r_upr = 1 << self.r_max
+        self._units_per_root = np.array([self.t_upr] * 3 + [self.r_upr] * self.k, np.int64)
+        shape = self.tree_space.root_shape
+        self._root_strides = np.array([int(np.prod(shape[a + 1:])) for a in range(len(shape))], np.int64)
         self._tables = {}                    # rotation level -> (centre quaternions, radii) of all its cells
 
     # -- translations -------------------------------------------------------------------------------
@@ -289,11 +325,12 @@ class PoseSpace3D:
             return quat, alpha
         for r, sel in self._groups(level):
             cells = self.rot_cells(r, np.asarray(index)[sel])
-            if self.rot.count(r) <= TABLE_CELLS:     # every cell of the level, computed once per check
+            per_face = self.rot.side(r) ** self.k
+            if self.faces * per_face <= TABLE_CELLS:     # every cell of the level, computed once per check
                 if r not in self._tables:
-                    every = self.rot.all_cells(r)
+                    every = self.rot.all_cells(r)[:self.faces * per_face]     # face-major order
                     self._tables[r] = self._rotation_rows(r, every)
-                flat = np.ravel_multi_index(tuple(cells.T), (self.rot.faces,) + (self.rot.side(r),) * self.k)
+                flat = np.ravel_multi_index(tuple(cells.T), (self.faces,) + (self.rot.side(r),) * self.k)
                 q_tab, a_tab = self._tables[r]
                 quat[sel], alpha[sel] = q_tab[flat], a_tab[flat]
             else:
@@ -329,18 +366,31 @@ class PoseSpace3D:
         return out
 
     def rotation_of_pose(self, quat) -> np.ndarray | None:
-        """The point of :attr:`rot` for the object quaternion ``quat[4]``: its axis direction, or itself."""
+        """The point of :attr:`rot` for the object quaternion ``quat[4]``: its axis direction, or itself
+        (with the half turns, its image ``q·h`` on face 0: :meth:`fold_rotation`)."""
         if not self.k:
             return None
         q = np.asarray(quat, np.float64)
         q = q / np.linalg.norm(q)
-        return _rotate_z(q) if self.kind == "directions" else q
+        if self.kind == "directions":
+            return _rotate_z(q)
+        return self.fold_rotation(q)[0] if self.half_turns else q
+
+    def fold_rotation(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """``(q·h, h)`` for unit quaternions ``q[..., 4]``: the half turn ``h`` of ``1, i, j, k`` (about no
+        axis, x, y, z of the object) that puts the largest component of ``q·h`` first (the quaternion
+        cube's face 0), ``w ≥ 0``. ``q`` and ``q·h`` place an object with these half turns identically."""
+        q = np.asarray(q, np.float64)
+        h = np.eye(4)[np.argmax(np.abs(q), axis=-1)]
+        r = quaternion.multiply(q, h)
+        return np.where(r[..., :1] < 0, -r, r), h
 
     # -- the tree's integer boxes -------------------------------------------------------------------
     def roots(self, lo: np.ndarray) -> np.ndarray:
-        """Root cell ids of probe boxes with lower corners ``lo[Q, d]`` (units)."""
-        upr = np.array([self.t_upr] * 3 + [self.r_upr] * self.k, np.int64)
-        return np.ravel_multi_index(tuple((np.floor(lo).astype(np.int64) // upr).T), self.tree_space.root_shape)
+        """Root cell ids of probe boxes with lower corners ``lo[Q, d]`` (units, integer or float)."""
+        lo = np.asarray(lo)
+        cell = (lo if lo.dtype.kind == "i" else np.floor(lo).astype(np.int64)) // self._units_per_root
+        return cell @ self._root_strides
 
     def neighbours(self, tree: _Tree, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pairs ``(cell, leaf)``: every leaf sharing a positive-measure facet piece with each cell of
@@ -369,20 +419,29 @@ class PoseSpace3D:
                 qhi[:, a] = qlo[:, a] + 1
                 probe(np.flatnonzero(ok), qlo[ok], qhi[ok], a, s)
         if self.k:
-            for r, face, rlo, rhi, same in self._rotation_probes(lo[:, 3:], hi[:, 3:]):
-                qlo, qhi = lo[r].copy(), hi[r].copy()
-                qlo[:, 3:], qhi[:, 3:] = rlo, rhi
-                qlo[:, 3] += face * self.N
-                qhi[:, 3] += face * self.N
+            for r, qlo, qhi, same, _ in self._probes(lo, hi):
                 probe(r, qlo, qhi, *(same or (None, 0)))
         return np.concatenate(src), np.concatenate(dst)
 
+    def _probes(self, lo: np.ndarray, hi: np.ndarray):
+        """The rotation facets' probe boxes of the cells ``[lo, hi)`` (tree units, all axes):
+        ``(rows, probe_lo, probe_hi, same, half_turn)``, :meth:`_rotation_probes` placed in the tree;
+        ``half_turn[rows]`` the index (0–3: none, i, j, k) of the half turn a probe was folded by."""
+        for r, face, rlo, rhi, same, turn in self._rotation_probes(lo[:, 3:], hi[:, 3:]):
+            qlo, qhi = lo[r].copy(), hi[r].copy()
+            qlo[:, 3:], qhi[:, 3:] = rlo, rhi
+            qlo[:, 3] += face * self.N
+            qhi[:, 3] += face * self.N
+            yield r, qlo, qhi, same, turn
+
     def _rotation_probes(self, lo: np.ndarray, hi: np.ndarray):
         """One-unit-thick boxes just beyond each facet of the rotation boxes ``[lo, hi)`` (units, axis 3
-        offset by the face): ``(rows, face, probe_lo, probe_hi, same)`` with local face coordinates; a
+        offset by the face): ``(rows, face, probe_lo, probe_hi, same, turn)`` with local face coordinates; a
         facet on a cube-face side is carried to the glued face (:class:`CubeSurfaceCells` gluing).
         ``same = (tree axis, ±1)`` when the facet lies inside the cube face (the cell of the same levels
-        across it has its tree index moved by ±1 on that axis), None across a cube-face side."""
+        across it has its tree index moved by ±1 on that axis), None across a cube-face side.
+        With the half turns (SO(3)/D2) a probe that enters face ``m ≠ 0`` is folded back onto face 0 by
+        the half turn ``h = e_m`` (:func:`_half_turn_folds`); ``turn[rows]`` is ``m`` there, 0 elsewhere."""
         rot, N, K = self.rot, self.N, self.k
         face = lo[:, 0] // N
         llo, lhi = lo.copy(), hi.copy()
@@ -397,7 +456,7 @@ class PoseSpace3D:
                 qlo, qhi = llo[r].copy(), lhi[r].copy()
                 qlo[:, k] = lhi[r, k] if s > 0 else llo[r, k] - 1
                 qhi[:, k] = qlo[:, k] + 1
-                yield r, face[r], qlo, qhi, (3 + k, s)
+                yield r, face[r], qlo, qhi, (3 + k, s), np.zeros(len(r), np.int64)
                 r = np.flatnonzero(~inside)
                 if not len(r):
                     continue
@@ -421,7 +480,17 @@ class PoseSpace3D:
                     side = np.where(sig_new > 0, N - 1, 0)
                     qlo[:, j] = np.where(is_f, side, clo)
                     qhi[:, j] = np.where(is_f, side + 1, chi)
-                yield r, rot._face_id(m, new_sign), qlo, qhi, None
+                new_face = rot._face_id(m, new_sign)
+                turn = np.zeros(len(r), np.int64)
+                if self._folds is not None:      # back onto face 0: u'_j = sign_j · u_perm_j
+                    turn = new_face
+                    for mf, (perm, sign) in self._folds.items():
+                        sel = np.flatnonzero(new_face == mf)
+                        flo, fhi = qlo[sel][:, perm], qhi[sel][:, perm]
+                        qlo[sel] = np.where(sign > 0, flo, N - fhi)
+                        qhi[sel] = np.where(sign > 0, fhi, N - flo)
+                    new_face = np.zeros_like(new_face)
+                yield r, new_face, qlo, qhi, None, turn
 
     def containing(self, tree: _Tree, pos, quat) -> np.ndarray:
         """Leaves whose closed cell holds (up to 1e-6 units in translation and 1e-9 rad in rotation) the
@@ -435,6 +504,7 @@ class PoseSpace3D:
         if self.k:
             v = self.rotation_of_pose(quat)
             cells = self.rot.cells_meeting_ball(self.r_max, v, 1e-9)
+            cells = cells[cells[:, 0] < self.faces]          # v lies on a face that has cells
             inside = self.rot.contains(self.r_max, cells, np.broadcast_to(v, cells.shape))
             cells = cells[inside] if inside.any() else self.rot.locate(self.r_max, v)[None]
             r = np.concatenate([cells[:, :1] * self.N + cells[:, 1:2], cells[:, 2:]], 1).astype(np.float64) + 0.5
@@ -452,7 +522,37 @@ class PoseSpace3D:
         if self.kind == "directions":
             what = "S2/+-" if self.rot.antipodal else "S2"
             return f"R3 x {what} (translations x axis directions of a body of revolution)"
+        if self.half_turns:
+            return "R3 x SO(3)/D2 (translations x rotations up to the object's half turns about x, y, z; q = -q)"
         return "R3 x SO(3) (translations x rotations, q = -q)"
+
+    def lift(self, tree: _Tree, path: np.ndarray, quat) -> np.ndarray:
+        """Centre quaternions ``[L, 4]`` of the cells ``path`` (a chain of joined leaves from the cell
+        holding the pose ``quat``), made one continuous chain of SO(3) from ``quat``: with the half turns
+        each cell ``B`` is placed as ``B·g``, where ``g`` collects the half turns of the folded facets
+        the chain crossed (``A`` and ``B`` joined across a facet folded by ``h`` touch as ``A`` and
+        ``B·h``, ``h = h⁻¹`` as a rotation), and consecutive quaternions have ``p·q ≥ 0``."""
+        q, _ = self.rotation(tree.level[path], tree.index[path])
+        if self.half_turns:
+            g = self.fold_rotation(np.asarray(quat, np.float64) / np.linalg.norm(quat))[1]
+            gs = [g]
+            for a, b in zip(path[:-1], path[1:]):
+                lo_a, hi_a = tree.lo[a:a + 1, 3:], tree.hi[a:a + 1, 3:]
+                lo_b, hi_b = tree.lo[b, 3:], tree.hi[b, 3:]
+                turn = 0
+                if not np.all((lo_a < hi_b) & (lo_b < hi_a)):    # joined through a rotation facet
+                    for _, qlo, qhi, _, tn in self._probes(tree.lo[a:a + 1], tree.hi[a:a + 1]):
+                        if len(qlo) and np.all((qlo[0, 3:] < hi_b) & (lo_b < qhi[0, 3:])):
+                            turn = int(tn[0])
+                            if not turn:
+                                break
+                g = quaternion.multiply(np.eye(4)[turn], g)
+                gs.append(g)
+            q = quaternion.multiply(q, np.array(gs))
+        for i in range(1, len(q)):
+            if np.dot(q[i], q[i - 1]) < 0:
+                q[i] = -q[i]
+        return q
 
 
 class _Engine(_EdgesAndRefinement):
@@ -463,12 +563,13 @@ class _Engine(_EdgesAndRefinement):
         self.spec = spec
         shape = scene.shape
         kind, flip = pose_space_kind(shape)
+        half_turns = kind == "rotations" and has_half_turns(shape.symmetry())
         lower, width, root, bbox = translation_box(shape, scene.hand, spec)
         t_levels = spec.coarse_levels + spec.max_refinements + spec.extra_levels
         rho = float(shape.circumradius())
         base = spec.rotation_base or 2
         r_levels = spec.rotation_levels if spec.rotation_levels is not None else (6 if kind == "directions" else 5)
-        self.space = PoseSpace3D(kind, flip, lower, width, root, t_levels, rho, base, r_levels)
+        self.space = PoseSpace3D(kind, flip, lower, width, root, t_levels, rho, base, r_levels, half_turns)
         self.tree = _Tree(self.space.tree_space)
         upper = lower + width * np.asarray(root)
         self.box = np.stack([lower, upper])
@@ -722,8 +823,8 @@ def check3d(scene: Scene3D) -> CageResult3D:
         if sp.k:
             fine = leaves[lv[:, 3] == lv[:, 3].max()][:1]
             _, a = sp.rotation(t.level[fine], t.index[fine])
-            stats.update(rotation_cells=f"{sp.rot.faces} cube faces, base {sp.base}, up to {sp.r_max} levels",
-                         rotation_roots=int(sp.rot.count(0)), finest_rotation_radius_deg=float(np.degrees(a[0])))
+            stats.update(rotation_cells=f"{sp.faces} cube face{'s' * (sp.faces > 1)}, base {sp.base}, up to {sp.r_max} levels",
+                         rotation_roots=int(sp.faces * sp.base ** sp.k), finest_rotation_radius_deg=float(np.degrees(a[0])))
         if stopped:
             stats["stopped"] = stopped
         return CageResult3D(verdict, _and3(caged, soft), caged, soft, interference, esc, cap, depth,
@@ -824,7 +925,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
         lv, ix = t.level[cells], t.index[cells]
         witness = sp.centres(lv, ix)
         if sp.k:
-            witness = np.concatenate([witness, sp.rotation(lv, ix)[0]], 1)
+            witness = np.concatenate([witness, sp.lift(t, cells, q_rot)], 1)
     verdict = verdict_of(interference, caged, soft)
     undecided = []
     if verdict == "unknown":

@@ -15,14 +15,26 @@ import cagejax
 from cagejax.caging3d import PoseSpace3D
 from cagejax.config import scene_from_dict
 from cagejax.cspace.sparse import _Tree
+from cagejax.poses import SymmetryZones, cuboid_symmetry, rotation_distance
 from test_caging3d import _box, shell_config      # the tests folder is on sys.path
 
 KINDS = [("directions", False), ("directions", True), ("rotations", False)]
+SPACES = [(k, f, False) for k, f in KINDS] + [("rotations", False, True)]     # the last: SO(3)/D2
 
 
-def _space(kind, flip, base, levels, t_root=(1, 1, 1), t_levels=2):
-    sp = PoseSpace3D(kind, flip, [0, 0, 0], [1, 1, 1], t_root, t_levels, 0.1, base, levels)
+def _space(kind, flip, base, levels, t_root=(1, 1, 1), t_levels=2, half_turns=False):
+    sp = PoseSpace3D(kind, flip, [0, 0, 0], [1, 1, 1], t_root, t_levels, 0.1, base, levels, half_turns)
     return sp, _Tree(sp.tree_space)
+
+
+D2 = SymmetryZones.of(cuboid_symmetry((0.03, 0.02, 0.01)))   # the half turns about x, y, z
+
+
+def _folded(sp, level, cells):
+    """The cells of face 0 that hold the images of ``cells`` under the half turns (the identity without
+    them): SymmetryZones.fold, i.e. centre -> canonical rotation -> locate, independent of the probes."""
+    cells = np.atleast_2d(cells)
+    return D2.fold(sp.rot, level, cells) if sp.half_turns else cells
 
 
 def _split_rotations(sp, tree, ids):
@@ -31,12 +43,13 @@ def _split_rotations(sp, tree, ids):
     return tree.split(ids, axes)
 
 
-@pytest.mark.parametrize("kind, flip", KINDS)
-@pytest.mark.parametrize("base, level", [(1, 0), (1, 2), (2, 1)])
-def test_rotation_adjacency_matches_the_cube_gluing(kind, flip, base, level):
+@pytest.mark.parametrize("kind, flip, half_turns", SPACES)
+@pytest.mark.parametrize("base, level", [(1, 0), (1, 2), (2, 1), (3, 1)])
+def test_rotation_adjacency_matches_the_cube_gluing(kind, flip, half_turns, base, level):
     # uniform level: the engine's probes find exactly the facet neighbours of CubeSurfaceCells, which its
-    # corner-vertex construction (facet_sharing) confirms independently
-    sp, t = _space(kind, flip, base, 3)
+    # corner-vertex construction (facet_sharing) confirms independently; with the half turns, those
+    # neighbours folded onto face 0
+    sp, t = _space(kind, flip, base, 3, half_turns=half_turns)
     ids = np.arange(t.n)
     for _ in range(level):
         ids = _split_rotations(sp, t, ids)
@@ -48,17 +61,20 @@ def test_rotation_adjacency_matches_the_cube_gluing(kind, flip, base, level):
     cell = {int(i): tuple(sp.rot_cells(level, t.index[i:i + 1])[0]) for i in ids}
     back = {c: i for i, c in cell.items()}
     for i in ids:
-        want = {back[tuple(c)] for c in sp.rot.face_neighbours(level, np.array(cell[i]))} - {int(i)}
-        check = {back[tuple(c)] for c in sp.rot.facet_sharing(level, np.array(cell[i]))} - {int(i)}
-        assert got.get(int(i), set()) == want == check
+        want = {back[tuple(c)] for c in _folded(sp, level, sp.rot.face_neighbours(level, np.array(cell[i])))}
+        check = {back[tuple(c)] for c in _folded(sp, level, sp.rot.facet_sharing(level, np.array(cell[i])))}
+        assert got.get(int(i), set()) == want - {int(i)} == check - {int(i)}
+    if half_turns:
+        assert len(ids) == sp.rot.count(level) // 4
 
 
-@pytest.mark.parametrize("kind, flip", KINDS)
-def test_adjacency_across_levels_is_exact(kind, flip):
-    # leaves of mixed rotation levels: joined iff some of their finest-level pieces share a facet
+@pytest.mark.parametrize("kind, flip, half_turns", SPACES)
+def test_adjacency_across_levels_is_exact(kind, flip, half_turns):
+    # leaves of mixed rotation levels: joined iff some of their finest-level pieces share a facet (with
+    # the half turns: once folded onto face 0)
     rng = np.random.default_rng(3)
-    top = 3 if kind == "directions" else 2
-    sp, t = _space(kind, flip, 1, top)
+    top = 3 if kind == "directions" or half_turns else 2
+    sp, t = _space(kind, flip, 1, top, half_turns=half_turns)
     for _ in range(top):
         leaves = np.flatnonzero(t.child[:t.n] < 0)
         pick = leaves[rng.random(len(leaves)) < 0.5]
@@ -77,8 +93,8 @@ def test_adjacency_across_levels_is_exact(kind, flip):
             c = sp.rot.children(lv, c).reshape(-1, sp.rot.dim)
             lv += 1
         fine.update({tuple(x): int(i) for x in c})
-    want = {(i, fine[tuple(y)]) for x, i in fine.items() for y in sp.rot.face_neighbours(top, np.array(x))
-            if fine[tuple(y)] != i}
+    want = {(i, fine[tuple(y)]) for x, i in fine.items()
+            for y in _folded(sp, top, sp.rot.face_neighbours(top, np.array(x))) if fine[tuple(y)] != i}
     assert got == want
 
 
@@ -110,22 +126,58 @@ def test_descent_finds_what_the_tree_finds():
     assert a == b and len(a) > len(leaves)
 
 
-@pytest.mark.parametrize("kind, flip, total", [("directions", False, 4 * math.pi), ("directions", True, 2 * math.pi),
-                                               ("rotations", False, 1.0)])
-def test_rotation_measures_add_up(kind, flip, total):
-    sp, t = _space(kind, flip, 2, 3)
+@pytest.mark.parametrize("kind, flip, half_turns, total", [
+    ("directions", False, False, 4 * math.pi), ("directions", True, False, 2 * math.pi),
+    ("rotations", False, False, 1.0), ("rotations", False, True, 0.25)])
+def test_rotation_measures_add_up(kind, flip, half_turns, total):
+    sp, t = _space(kind, flip, 2, 3, half_turns=half_turns)
     ids = _split_rotations(sp, t, np.arange(t.n))
     m = sp.rotation_measure(t.level[ids], t.index[ids])
     assert np.all(m > 0) and m.sum() == pytest.approx(total, rel=1e-6)
 
 
-def test_q_and_minus_q_give_the_same_seed_cells():
-    sp, t = _space("rotations", False, 2, 3)
+@pytest.mark.parametrize("half_turns", [False, True])
+def test_q_and_minus_q_give_the_same_seed_cells(half_turns):
+    sp, t = _space("rotations", False, 2, 3, half_turns=half_turns)
     _split_rotations(sp, t, np.arange(t.n))
     q = np.array([0.3, -0.5, 0.1, 0.8])
     q /= np.linalg.norm(q)
     a = sp.containing(t, [0.5, 0.5, 0.5], q)
     assert len(a) >= 1 and np.array_equal(a, sp.containing(t, [0.5, 0.5, 0.5], -q))
+    if half_turns:            # q·h for the half turns h = i, j, k: the same poses, the same cells
+        for h in np.eye(4)[1:]:
+            assert np.array_equal(a, sp.containing(t, [0.5, 0.5, 0.5], cagejax.poses.quaternion.multiply(q, h)))
+
+
+def test_half_turn_chains_lift_to_touching_cells_of_so3():
+    # random walks over the joined cells of SO(3)/D2 (uniform level): the lifted centres are the centres
+    # of cells of the whole SO(3) that are facet neighbours there, one after the other, from the start
+    rng = np.random.default_rng(5)
+    level = 2
+    sp, t = _space("rotations", False, 1, level, half_turns=True)
+    ids = np.arange(t.n)
+    for _ in range(level):
+        ids = _split_rotations(sp, t, ids)
+    src, dst = sp.neighbours(t, ids)
+    nbrs = {}
+    for a, b in zip(src, dst):
+        if a != b:
+            nbrs.setdefault(int(a), []).append(int(b))
+    folds = 0
+    for _ in range(20):
+        q0 = rng.normal(size=4)
+        q0 /= np.linalg.norm(q0)
+        path = [int(sp.containing(t, [0.5, 0.5, 0.5], q0)[0])]
+        for _ in range(12):
+            path.append(int(rng.choice(nbrs[path[-1]])))
+        lifted = sp.lift(t, np.array(path), q0)
+        cells = sp.rot.locate(level, lifted)
+        assert rotation_distance(lifted[0], q0) <= sp.rot.radius(level, cells[0]) + 1e-9
+        for x, y, qa, qb in zip(cells[:-1], cells[1:], lifted[:-1], lifted[1:]):
+            assert any(np.array_equal(y, n) for n in sp.rot.face_neighbours(level, x))
+            assert np.dot(qa, qb) >= 0
+        folds += int(np.any(cells[:, 0] != 0))
+    assert folds > 0          # some walks crossed a folded facet
 
 
 # ------------------------------------------------------------------------------------------------
