@@ -198,19 +198,16 @@ class _Tree:
         self.evaluated = np.zeros(cap, bool)
         self.distant = np.zeros(cap, bool)
         self.queried = np.zeros(cap, bool)           # face neighbours listed in the edge set
-        # the integer key of a cell (level, index) (find_keys): per axis a bit shift for its level and one
-        # for its index, packed exactly when they fit in 63 bits; else each axis's (level, index) is packed
-        # alone and the axes are mixed by odd 64-bit multipliers into one hash (find_keys then checks the
-        # cell it finds: a collision only costs a tree search)
-        widths = []
-        for a in range(d):
-            widths += [int(space.max_level[a]).bit_length(), int(space.total_units()[a] - 1).bit_length()]
-        shifts = np.cumsum([0] + widths[:-1]).astype(np.int64)
+        # the integer key of a cell (level, index) (find_keys): per axis its heap code
+        # R·(2^level − 1) + index (R root cells along the axis; the levels' ranges of codes are disjoint,
+        # all below 2·total units), the axes' codes packed by bit shifts exactly when they fit in 63 bits;
+        # else mixed by odd 64-bit multipliers into one hash (find then checks the cell it finds: a
+        # collision only costs a tree search)
+        self._roots_per_axis = np.asarray(space.root_shape, np.int64)
+        widths = [int(2 * space.total_units()[a] - 1).bit_length() for a in range(d)]
         self._exact = sum(widths) <= 63
-        if self._exact:
-            self._layout = (shifts[0::2], shifts[1::2])
-        else:
-            self._layout = (np.array(widths[1::2], np.int64), np.zeros(d, np.int64))
+        self._shift = np.cumsum([0] + widths[:-1]).astype(np.int64)
+        if not self._exact:
             self._mix = (np.random.default_rng(0x5EED).integers(1, 2 ** 62, d, dtype=np.int64) * 2 + 1).astype(np.uint64)
         self._keys_n, self._keys, self._key_ids = 0, np.zeros(0, np.int64), np.zeros(0, np.int64)
 
@@ -305,12 +302,11 @@ class _Tree:
 
 
     def _key(self, level, index) -> np.ndarray:
-        lsh, ish = self._layout
-        parts = (np.asarray(level, np.int64) << lsh) | (np.asarray(index, np.int64) << ish)
+        code = (self._roots_per_axis << np.asarray(level, np.int64)) - self._roots_per_axis + np.asarray(index, np.int64)
         if self._exact:
-            return np.sum(parts, -1)
+            return np.sum(code << self._shift, -1)
         with np.errstate(over="ignore"):
-            return np.sum(parts.astype(np.uint64) * self._mix, -1, dtype=np.uint64).view(np.int64)
+            return np.sum(code.astype(np.uint64) * self._mix, -1, dtype=np.uint64).view(np.int64)
 
     def find(self, level, index) -> np.ndarray:
         """Ids of the cells ``(level[N, d], index[N, d])`` (-1 where the tree has none)."""
