@@ -467,3 +467,31 @@ def test_fig4_near_threshold_is_decided():
         res = check(scene, keep_fields=False)
         assert res.verdict == "not_caged", (w, res.to_json())
         assert res.escape_clearance_bounds[0] > 0 and len(res.witness) > 1
+
+
+@pytest.mark.parametrize("root, max_level, exact", [((3, 2, 5), (6, 6, 6), True),
+                                                    ((2,) * 6, (30,) * 6, False)])
+def test_find_returns_each_cell_and_nothing_else(root, max_level, exact):
+    # the key of (level, index): exact bit packing where it fits in 63 bits, else a checked hash; either
+    # way find gives every cell of a randomly split tree its own id and -1 for cells the tree lacks
+    d = len(root)
+    space = sp.PlanarCells((0.0,) * d, (1.0,) * d, root, (False,) * d, max_level, 0.1, min(d, 3))
+    tree = sp._Tree(space)
+    assert tree._exact is exact
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        leaves = np.flatnonzero(tree.child[:tree.n] < 0)
+        pick = rng.choice(leaves, size=max(1, len(leaves) // 5), replace=False)
+        axes = rng.random((len(pick), d)) < 0.5
+        axes[np.arange(len(pick)), rng.integers(0, d, len(pick))] = True
+        tree.split(pick, axes)
+    ids = np.arange(tree.n)
+    level, index = tree.level[ids].astype(np.int64), tree.index[ids]
+    assert np.array_equal(tree.find(level, index), ids)
+    # the children a leaf would have along axis 0 (in range at their level, not in the tree): none found
+    leaf = ids[(tree.child[ids] < 0) & (level[:, 0] < max_level[0])]
+    finer, child = level[leaf].copy(), index[leaf].copy()
+    finer[:, 0] += 1
+    child[:, 0] *= 2
+    assert len(leaf) and np.all(tree.find(finer, child) == -1)
+    assert np.all(tree.find(finer, child + np.eye(d, dtype=np.int64)[0]) == -1)

@@ -309,7 +309,8 @@ class _Tree:
             return np.sum(code.astype(np.uint64) * self._mix, -1, dtype=np.uint64).view(np.int64)
 
     def find(self, level, index) -> np.ndarray:
-        """Ids of the cells ``(level[N, d], index[N, d])`` (-1 where the tree has none)."""
+        """Ids of the cells ``(level[N, d], index[N, d])`` (-1 where the tree has none); each index must lie
+        in its level's range ``[0, R·2^level)`` along its axis (the key's heap codes assume it)."""
         found = self.find_keys(self._key(level, index))
         if not self._exact:                  # hashed keys: keep only true matches
             ok = found >= 0
