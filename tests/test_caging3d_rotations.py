@@ -30,6 +30,20 @@ def _space(kind, flip, base, levels, t_root=(1, 1, 1), t_levels=2, half_turns=Fa
 D2 = SymmetryZones.of(cuboid_symmetry((0.03, 0.02, 0.01)))   # the half turns about x, y, z
 
 
+def _uniform(kind, flip, base, levels, level, half_turns):
+    """A tree whose rotation cells are all at ``level`` and each cell's set of joined other cells."""
+    sp, t = _space(kind, flip, base, levels, half_turns=half_turns)
+    ids = np.arange(t.n)
+    for _ in range(level):
+        ids = _split_rotations(sp, t, ids)
+    src, dst = sp.neighbours(t, ids)
+    got = {}
+    for a, b in zip(src, dst):
+        if a != b:
+            got.setdefault(int(a), set()).add(int(b))
+    return sp, t, ids, got
+
+
 def _folded(sp, level, cells):
     """The cells of face 0 that hold the images of ``cells`` under the half turns (the identity without
     them): SymmetryZones.fold, i.e. centre -> canonical rotation -> locate, independent of the probes."""
@@ -49,15 +63,7 @@ def test_rotation_adjacency_matches_the_cube_gluing(kind, flip, half_turns, base
     # uniform level: the engine's probes find exactly the facet neighbours of CubeSurfaceCells, which its
     # corner-vertex construction (facet_sharing) confirms independently; with the half turns, those
     # neighbours folded onto face 0
-    sp, t = _space(kind, flip, base, 3, half_turns=half_turns)
-    ids = np.arange(t.n)
-    for _ in range(level):
-        ids = _split_rotations(sp, t, ids)
-    src, dst = sp.neighbours(t, ids)
-    got = {}
-    for a, b in zip(src, dst):
-        if a != b:
-            got.setdefault(int(a), set()).add(int(b))
+    sp, t, ids, got = _uniform(kind, flip, base, 3, level, half_turns)
     cell = {int(i): tuple(sp.rot_cells(level, t.index[i:i + 1])[0]) for i in ids}
     back = {c: i for i, c in cell.items()}
     for i in ids:
@@ -154,15 +160,8 @@ def test_half_turn_chains_lift_to_touching_cells_of_so3():
     # of cells of the whole SO(3) that are facet neighbours there, one after the other, from the start
     rng = np.random.default_rng(5)
     level = 2
-    sp, t = _space("rotations", False, 1, level, half_turns=True)
-    ids = np.arange(t.n)
-    for _ in range(level):
-        ids = _split_rotations(sp, t, ids)
-    src, dst = sp.neighbours(t, ids)
-    nbrs = {}
-    for a, b in zip(src, dst):
-        if a != b:
-            nbrs.setdefault(int(a), []).append(int(b))
+    sp, t, _, nbrs = _uniform("rotations", False, 1, level, level, True)
+    nbrs = {a: sorted(b) for a, b in nbrs.items()}
     folds = 0
     for _ in range(20):
         q0 = rng.normal(size=4)
