@@ -52,6 +52,31 @@ def enable_compilation_cache() -> str | None:
     return path
 
 
+KEEP_FREED = 1 << 30     # bytes: glibc's mmap and trim thresholds while a command runs (keep_freed_memory)
+
+
+def keep_freed_memory() -> bool:
+    """Ask glibc's malloc to keep the memory a command frees for reuse: arrays below 1 GiB come from the
+    heap rather than from fresh mappings (``M_MMAP_THRESHOLD``), and free memory at the top of the heap is
+    not handed back to the system until it exceeds 1 GiB (``M_TRIM_THRESHOLD``). The sparse engines'
+    host side makes and drops arrays of tens to hundreds of MB every round (edge lists, masks,
+    graphs); with the defaults each new one is a fresh mapping whose pages fault in again (measured on
+    the 3D checks: about 15 % of their time, bench/README.md). The peak memory is what it was; the
+    process just keeps its peak until it ends. A no-op off glibc, or with ``CAGEJAX_KEEP_FREED_MEMORY=0``.
+    Returns whether both settings took effect."""
+    if os.environ.get("CAGEJAX_KEEP_FREED_MEMORY", "1") == "0" or not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+    import ctypes.util
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):         # not glibc (musl has no mallopt)
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3   # glibc's <malloc.h>
+    return bool(mallopt(m_mmap_threshold, KEEP_FREED)) & bool(mallopt(m_trim_threshold, KEEP_FREED))
+
+
 def _fmt_len(v):
     return "—" if v is None else f"{v * 1e3:+.2f} mm"
 
@@ -559,6 +584,7 @@ def main(argv: list[str] | None = None) -> int:
     from .store import StoreError
     try:
         enable_compilation_cache()
+        keep_freed_memory()
         return args.func(args)
     except (ConfigError, StoreError) as e:
         print(f"cagejax: error: {e}", file=sys.stderr)
