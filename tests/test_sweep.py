@@ -238,15 +238,19 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path, session_cache_dir):
     proc = subprocess.Popen(cmd + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     done = killed / "done"
+
+    def markers():            # finished chunks (a marker is written to a temporary file, then renamed)
+        return [n for n in os.listdir(done) if n.endswith(".done")] if done.exists() else []
+
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
-        if done.exists() and len(os.listdir(done)) >= 2:
+        if len(markers()) >= 2:
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the sweep finished before it could be killed"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    n_before = len(os.listdir(done))
+    n_before = len(markers())
     assert 2 <= n_before < 6 and not (killed / "summary.json").exists()
     subprocess.run(cmd + ["--out", str(killed)], env=env, check=True, capture_output=True)
     subprocess.run(cmd + ["--out", str(full)], env=env, check=True, capture_output=True)
