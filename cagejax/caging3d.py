@@ -85,7 +85,7 @@ import numpy as np
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
     _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from
-from .poses import quaternion, rotation_factor
+from .poses import SymmetryZones, quaternion, rotation_factor
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
 from .shapes3d.base import Shape3D
@@ -209,6 +209,9 @@ def pose_space_kind(shape: Shape3D) -> tuple[str, bool]:
         return "rotations", False
     raise UnsupportedShape(f"shape {shape.name!r}: symmetry {sym!r} is none of 'all', ('revolution', flip) or a "
                            "tuple of unit quaternions")
+
+
+HALF_TURNS = SymmetryZones.of(np.eye(4))   # 1, i, j, k: its zone of the identity is the quaternion cube's face 0
 
 
 def has_half_turns(group) -> bool:
@@ -379,11 +382,9 @@ class PoseSpace3D:
     def fold_rotation(self, q) -> tuple[np.ndarray, np.ndarray]:
         """``(q·h, h)`` for unit quaternions ``q[..., 4]``: the half turn ``h`` of ``1, i, j, k`` (about no
         axis, x, y, z of the object) that puts the largest component of ``q·h`` first (the quaternion
-        cube's face 0), ``w ≥ 0``. ``q`` and ``q·h`` place an object with these half turns identically."""
-        q = np.asarray(q, np.float64)
-        h = np.eye(4)[np.argmax(np.abs(q), axis=-1)]
-        r = quaternion.multiply(q, h)
-        return np.where(r[..., :1] < 0, -r, r), h
+        cube's face 0), ``w ≥ 0``: the canonical member of ``q``'s orbit under the half turns
+        (:class:`cagejax.poses.SymmetryZones`). ``q`` and ``q·h`` place such an object identically."""
+        return HALF_TURNS.canonical(q), HALF_TURNS.group[HALF_TURNS.zone_index(q)]
 
     # -- the tree's integer boxes -------------------------------------------------------------------
     def roots(self, lo: np.ndarray) -> np.ndarray:
