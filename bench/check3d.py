@@ -128,10 +128,10 @@ def worker(path: str, repeats: int, overrides: list[str]) -> dict:
     check2d._disable_persistent_cache()
     sys.path.insert(0, REPO)
     import cagejax
-    from cagejax.cli import keep_freed_memory
+    from cagejax.cli import tune_host_memory
     from cagejax.config import ConfigError, load_scene
 
-    keep_freed_memory()                  # as `cagejax check` does (its host side reuses freed memory)
+    tune_host_memory()                   # as `cagejax check` does (its host side reuses freed memory)
     name = os.path.splitext(os.path.basename(path))[0]
     try:
         scene = load_scene(path, overrides)

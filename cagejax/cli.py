@@ -52,19 +52,30 @@ def enable_compilation_cache() -> str | None:
     return path
 
 
-KEEP_FREED = 1 << 30     # bytes: glibc's mmap and trim thresholds while a command runs (keep_freed_memory)
+KEEP_FREED = 1 << 30     # bytes: glibc's mmap and trim thresholds while a command runs (tune_host_memory)
 
 
-def keep_freed_memory() -> bool:
-    """Ask glibc's malloc to keep the memory a command frees for reuse: arrays below 1 GiB come from the
-    heap rather than from fresh mappings (``M_MMAP_THRESHOLD``), and free memory at the top of the heap is
-    not handed back to the system until it exceeds 1 GiB (``M_TRIM_THRESHOLD``). The sparse engines'
-    host side makes and drops arrays of tens to hundreds of MB every round (edge lists, masks,
-    graphs); with the defaults each new one is a fresh mapping whose pages fault in again (measured on
-    the 3D checks: about 15 % of their time, bench/README.md). The peak memory is what it was; the
-    process just keeps its peak until it ends. A no-op off glibc, or with ``CAGEJAX_KEEP_FREED_MEMORY=0``.
-    Returns whether both settings took effect."""
-    if os.environ.get("CAGEJAX_KEEP_FREED_MEMORY", "1") == "0" or not sys.platform.startswith("linux"):
+def tune_host_memory() -> bool:
+    """Settings for the host side's large NumPy arrays, made by every command before it runs: glibc's
+    malloc keeps the memory a command frees for reuse (arrays below 1 GiB come from the heap rather than
+    from fresh mappings, ``M_MMAP_THRESHOLD``, and free memory at the top of the heap is not handed back
+    to the system until it exceeds 1 GiB, ``M_TRIM_THRESHOLD``), and NumPy no longer asks for its large
+    arrays to be backed by transparent huge pages. The sparse engines make and drop arrays of tens to
+    hundreds of MB every round (edge lists, masks, graphs, probe boxes); with the defaults each new one
+    faults its pages in again, and NumPy's huge pages make the kernel clear 2 MB at every such fault
+    (measured on the 3D checks: a seventh of their time spent in the system, bench/README.md). The
+    peak memory is what it was; the process just keeps its peak until it ends. Process-wide, so only
+    the CLI and the benchmarks call it; a no-op with ``CAGEJAX_TUNE_MEMORY=0``. Returns whether every
+    setting took effect (the malloc ones need glibc)."""
+    if os.environ.get("CAGEJAX_TUNE_MEMORY", "1") == "0":
+        return False
+    import numpy as np
+    try:                                     # numpy 2: np._core; numpy 1.x: np.core
+        multiarray = np._core.multiarray
+    except AttributeError:
+        multiarray = np.core.multiarray
+    multiarray._set_madvise_hugepage(False)
+    if not sys.platform.startswith("linux"):
         return False
     import ctypes
     import ctypes.util
@@ -584,7 +595,7 @@ def main(argv: list[str] | None = None) -> int:
     from .store import StoreError
     try:
         enable_compilation_cache()
-        keep_freed_memory()
+        tune_host_memory()
         return args.func(args)
     except (ConfigError, StoreError) as e:
         print(f"cagejax: error: {e}", file=sys.stderr)
