@@ -84,7 +84,7 @@ import numpy as np
 
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
-    _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from
+    _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from, restricted
 from .poses import SymmetryZones, quaternion, rotation_factor
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
@@ -397,45 +397,52 @@ class PoseSpace3D:
         """Pairs ``(cell, leaf)``: every leaf sharing a positive-measure facet piece with each cell of
         ``ids`` (module docstring, *Adjacency*), by :meth:`_Tree.across` per facet; across a translation
         facet, or a rotation facet inside a cube face, from the cell of the same levels there."""
-        lo, hi = tree.lo[ids], tree.hi[ids]
-        level, index = tree.level[ids].astype(np.int64), tree.index[ids]
+        lo, hi, index = tree.lo[ids], tree.hi[ids], tree.index[ids]
+        order = tree.key_order(ids)
         total = np.asarray(self.t_root, np.int64) * self.t_upr
         src, dst = [], []
 
-        def probe(rows, qlo, qhi, axis=None, step=0):
-            same = {}
-            if axis is not None:             # the same-level cell across the facet
-                nb = index[rows].copy()
-                nb[:, axis] += step
-                same = dict(level=level[rows], index=nb)
-            pair = tree.across(ids[rows], qlo, qhi, self.roots(qlo), **same)
+        def facet(rows, a, s):               # side s of axis a, the same-level cell across it in the tree
+            def box(sel):
+                r = rows[sel]
+                qlo, qhi = lo[r].copy(), hi[r].copy()
+                qlo[:, a] = hi[r, a] if s > 0 else lo[r, a] - 1
+                qhi[:, a] = qlo[:, a] + 1
+                return qlo, qhi
+            pair = tree.across(ids[rows], box, self.roots, (a, index[rows, a] + s), restricted(order, rows, len(ids)))
             src.append(pair[0])
             dst.append(pair[1])
 
         for a in range(3):
             for s in (-1, 1):
-                qlo, qhi = lo.copy(), hi.copy()
-                qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
-                ok = (qlo[:, a] >= 0) & (qlo[:, a] < total[a])
-                qhi[:, a] = qlo[:, a] + 1
-                probe(np.flatnonzero(ok), qlo[ok], qhi[ok], a, s)
+                q = hi[:, a] if s > 0 else lo[:, a] - 1
+                facet(np.flatnonzero((q >= 0) & (q < total[a])), a, s)
         if self.k:
-            for r, qlo, qhi, same, _ in self._probes(lo, hi):
-                probe(r, qlo, qhi, *(same or (None, 0)))
+            for r, qlo, qhi, same, _ in self._probes(lo, hi, inside_boxes=False):
+                if same is not None:
+                    facet(r, *same)
+                else:
+                    pair = tree.across(ids[r], lambda sel, qlo=qlo, qhi=qhi: (qlo[sel], qhi[sel]), self.roots)
+                    src.append(pair[0])
+                    dst.append(pair[1])
         return np.concatenate(src), np.concatenate(dst)
 
-    def _probes(self, lo: np.ndarray, hi: np.ndarray):
+    def _probes(self, lo: np.ndarray, hi: np.ndarray, inside_boxes: bool = True):
         """The rotation facets' probe boxes of the cells ``[lo, hi)`` (tree units, all axes):
         ``(rows, probe_lo, probe_hi, same, half_turn)``, :meth:`_rotation_probes` placed in the tree;
-        ``half_turn[rows]`` the index (0–3: none, i, j, k) of the half turn a probe was folded by."""
-        for r, face, rlo, rhi, same, turn in self._rotation_probes(lo[:, 3:], hi[:, 3:]):
+        ``half_turn[rows]`` the index (0–3: none, i, j, k) of the half turn a probe was folded by.
+        Without ``inside_boxes`` the facets inside a cube face come without boxes (None)."""
+        for r, face, rlo, rhi, same, turn in self._rotation_probes(lo[:, 3:], hi[:, 3:], inside_boxes):
+            if rlo is None:
+                yield r, None, None, same, turn
+                continue
             qlo, qhi = lo[r].copy(), hi[r].copy()
             qlo[:, 3:], qhi[:, 3:] = rlo, rhi
             qlo[:, 3] += face * self.N
             qhi[:, 3] += face * self.N
             yield r, qlo, qhi, same, turn
 
-    def _rotation_probes(self, lo: np.ndarray, hi: np.ndarray):
+    def _rotation_probes(self, lo: np.ndarray, hi: np.ndarray, inside_boxes: bool = True):
         """One-unit-thick boxes just beyond each facet of the rotation boxes ``[lo, hi)`` (units, axis 3
         offset by the face): ``(rows, face, probe_lo, probe_hi, same, turn)`` with local face coordinates; a
         facet on a cube-face side is carried to the glued face (:class:`CubeSurfaceCells` gluing).
@@ -454,10 +461,13 @@ class PoseSpace3D:
             for s in (-1, 1):
                 inside = (lhi[:, k] < N) if s > 0 else (llo[:, k] > 0)
                 r = np.flatnonzero(inside)
-                qlo, qhi = llo[r].copy(), lhi[r].copy()
-                qlo[:, k] = lhi[r, k] if s > 0 else llo[r, k] - 1
-                qhi[:, k] = qlo[:, k] + 1
-                yield r, face[r], qlo, qhi, (3 + k, s), np.zeros(len(r), np.int64)
+                if inside_boxes:
+                    qlo, qhi = llo[r].copy(), lhi[r].copy()
+                    qlo[:, k] = lhi[r, k] if s > 0 else llo[r, k] - 1
+                    qhi[:, k] = qlo[:, k] + 1
+                    yield r, face[r], qlo, qhi, (3 + k, s), np.zeros(len(r), np.int64)
+                else:
+                    yield r, None, None, None, (3 + k, s), np.zeros(len(r), np.int64)
                 r = np.flatnonzero(~inside)
                 if not len(r):
                     continue

@@ -173,6 +173,16 @@ class PlanarCells:
 # the tree of cells
 
 
+def restricted(order: np.ndarray, rows: np.ndarray, n: int) -> np.ndarray:
+    """The argsort of ``x[rows]`` from an argsort ``order`` of ``x[:n]`` (``rows`` ascending)."""
+    if len(rows) == n:
+        return order
+    pos = np.full(n, -1, np.int64)
+    pos[rows] = np.arange(len(rows))
+    p = pos[order]
+    return p[p >= 0]
+
+
 class _Tree:
     """Growable arrays of cells (host side). Root cells are ids ``0 … R-1`` in C order of the root
     grid; children of a split cell are contiguous ids. Leaves are cells without children."""
@@ -209,6 +219,8 @@ class _Tree:
         self._shift = np.cumsum([0] + widths[:-1]).astype(np.int64)
         if not self._exact:
             self._mix = (np.random.default_rng(0x5EED).integers(1, 2 ** 62, d, dtype=np.int64) * 2 + 1).astype(np.uint64)
+        self.key = np.zeros(cap, np.int64)          # each cell's key, made with the cell
+        self.key[:roots] = self._key(self.level[:roots], self.index[:roots])
         self._keys_n, self._keys, self._key_ids = 0, np.zeros(0, np.int64), np.zeros(0, np.int64)
 
     def _grow(self, need: int) -> None:
@@ -217,7 +229,7 @@ class _Tree:
             return
         new = max(need, 2 * cap)
         for name, fill in (("level", 0), ("index", 0), ("lo", 0), ("hi", 0), ("child", -1), ("parent", -1), ("nchild", 0), ("bounds", np.nan),
-                           ("step", 0), ("evaluated", False), ("distant", False), ("queried", False)):
+                           ("step", 0), ("evaluated", False), ("distant", False), ("queried", False), ("key", 0)):
             a = getattr(self, name)
             b = np.full((new,) + a.shape[1:], fill, a.dtype)
             b[:cap] = a
@@ -255,6 +267,7 @@ class _Tree:
             w = self.space.cell_units(self.level[new])
             self.lo[new] = self.index[new] * w
             self.hi[new] = self.lo[new] + w
+            self.key[new] = self._key(self.level[new], self.index[new])
             self.child[sel] = start + np.arange(m) * k
             self.parent[new] = par
             self.nchild[sel] = k
@@ -268,35 +281,36 @@ class _Tree:
         the children that overlap (per split axis the lower half, the upper half or both), so the work
         follows the number of overlaps, not the ``2^d`` children per level. Shared by every pose space
         laid out on this tree (the 3D engine's too)."""
-        d = self.lo.shape[1]
         q = np.arange(len(root))
         node = np.asarray(root, np.int64)
         found_q, found_c = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
         while len(q):
-            isleaf = self.child[node] < 0
-            found_q.append(q[isleaf])
-            found_c.append(node[isleaf])
-            q, node = q[~isleaf], node[~isleaf]
-            if not len(q):
-                break
             c0 = self.child[node]
-            mask = (self.level[c0] - self.level[node]).astype(np.int64)          # split axes: 1
-            bitpos = np.cumsum(mask, 1) - mask
+            isleaf = c0 < 0
+            if isleaf.any():
+                found_q.append(q[isleaf])
+                found_c.append(node[isleaf])
+                inner = ~isleaf
+                q, node, c0 = q[inner], node[inner], c0[inner]
+                if not len(q):
+                    break
+            split = self.level[c0] > self.level[node]                    # [Q, d]: the split axes
+            bitpos = np.cumsum(split, 1) - split                         # their bits in the child code
             mid = (self.lo[node] + self.hi[node]) // 2
-            code = np.zeros(len(q), np.int64)
-            for a in range(d):
-                split = mask[:, a] == 1
-                low = qlo[q, a] < mid[:, a]
-                up = qhi[q, a] > mid[:, a]
-                both = split & low & up
-                code = code + np.where(split & ~low, 1, 0) * (1 << bitpos[:, a])
-                if both.any():
-                    rep = np.where(both, 2, 1)
-                    second = np.zeros(int(rep.sum()), bool)
-                    second[np.cumsum(rep)[both] - 1] = True
-                    idx = np.repeat(np.arange(len(q)), rep)
-                    q, c0, mask, bitpos, mid = q[idx], c0[idx], mask[idx], bitpos[idx], mid[idx]
-                    code = code[idx] + np.where(second, 1, 0) * (1 << bitpos[:, a])
+            low, up = qlo[q] < mid, qhi[q] > mid                         # the query reaches the lower/upper half
+            code = np.sum((split & ~low).astype(np.int64) << bitpos, 1)  # the upper half alone
+            both = split & low & up
+            nboth = both.sum(1)
+            if nboth.any():
+                # a row reaching both halves along k axes becomes 2^k rows, adjacent, copy j taking the
+                # upper half along its i-th such axis (ascending) where bit k-1-i of j is set
+                rep = np.int64(1) << nboth
+                row = np.repeat(np.arange(len(q)), rep)
+                j = np.arange(len(row)) - np.repeat(np.cumsum(rep) - rep, rep)
+                later = (nboth[:, None] - np.cumsum(both, 1))[row]        # both-axes above each axis
+                take = both[row] & ((j[:, None] >> later) & 1).astype(bool)
+                code = code[row] + np.sum(take.astype(np.int64) << bitpos[row], 1)
+                q, c0 = q[row], c0[row]
             node = c0 + code
         return np.concatenate(found_q), np.concatenate(found_c)
 
@@ -318,44 +332,73 @@ class _Tree:
             found = np.where(ok, found, -1)
         return found
 
-    def find_keys(self, keys: np.ndarray) -> np.ndarray:
+    def find_keys(self, keys: np.ndarray, order: np.ndarray | None = None) -> np.ndarray:
         """Ids of the cells with keys ``keys`` (:meth:`_key`; -1 where the tree has no such cell; with
         hashed keys, :meth:`find` checks the match). The sorted keys of all cells are kept and merged
-        with those of the cells made since the last call (cells are never removed)."""
+        with those of the cells made since the last call (cells are never removed). ``order``: an
+        argsort of ``keys`` if the caller has one (sorted needles make ``searchsorted`` 4-5x faster on
+        large trees; any permutation gives the same result)."""
         if self._keys_n < self.n:
             new = np.arange(self._keys_n, self.n)
-            k = self._key(self.level[new], self.index[new])
+            k = self.key[new]
             o = np.argsort(k)
             at = np.searchsorted(self._keys, k[o])
             self._keys = np.insert(self._keys, at, k[o])
             self._key_ids = np.insert(self._key_ids, at, new[o])
             self._keys_n = self.n
-        order = np.argsort(keys)             # sorted needles: searchsorted runs 4-5x faster on large trees
+        if order is None:
+            order = np.argsort(keys)
         at = np.empty(len(keys), np.int64)
         at[order] = np.searchsorted(self._keys, keys[order])
         np.minimum(at, max(len(self._keys) - 1, 0), out=at)
         return np.where(self._keys[at] == keys, self._key_ids[at], -1)
 
-    def across(self, ids: np.ndarray, qlo: np.ndarray, qhi: np.ndarray, start: np.ndarray,
-               level: np.ndarray | None = None, index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Pairs ``(cell, leaf)``: the leaves overlapping the one-unit probe boxes ``[qlo, qhi)`` just
-        beyond a facet of each cell of ``ids``, searched from the cells ``start`` (each holding its
-        probe: a root cell). With ``(level, index)``, the cell of the same levels across the facet, it
-        is looked up first (:meth:`find`): when the tree has it and it is a leaf, it is the only leaf
-        there; when it is split, the search starts from it."""
+    def key_order(self, ids: np.ndarray) -> np.ndarray:
+        """An argsort of the keys of cells ``ids``: with exact keys, the cells of the same levels next
+        to them along one axis have keys in the same order (each key moved by the same amount), so
+        :meth:`across` passes it on to :meth:`find_keys` instead of sorting each facet's needles."""
+        return np.argsort(self.key[ids])
+
+    def find_beside(self, ids: np.ndarray, axis: int, j: np.ndarray, order: np.ndarray | None = None) -> np.ndarray:
+        """Ids of the cells of the same levels as cells ``ids`` with index ``j`` on ``axis`` instead of
+        theirs, the others unchanged (-1 where the tree has none; ``j`` within the level's range). With
+        exact keys each is the cell's own key moved by ``(j - index) << shift``: the heap code of the
+        axis moves with its index."""
+        if self._exact:
+            keys = self.key[ids] + ((np.asarray(j, np.int64) - self.index[ids, axis]) << self._shift[axis])
+            return self.find_keys(keys, order)
+        index = self.index[ids].copy()
+        index[:, axis] = j
+        return self.find(self.level[ids], index)
+
+    def across(self, ids: np.ndarray, box, roots, beside: tuple | None = None,
+               order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs ``(cell, leaf)``: the leaves overlapping the one-unit probe boxes just beyond a facet of
+        each cell of ``ids``; ``box(sel)`` makes the boxes ``(qlo, qhi)`` of the cells ``ids[sel]`` and
+        ``roots(qlo)`` the root cells holding them. With ``beside = (axis, j)`` the cell of the same
+        levels across the facet (index ``j`` on ``axis``, :meth:`find_beside`; ``order`` an argsort of
+        the cells' keys, :meth:`key_order`) is looked up first: when the tree has it and it is a leaf,
+        it is the only leaf there and no box is made; when it is split, the search starts from it;
+        else from the smallest ancestor of the cell that holds the probe (:meth:`_holding`)."""
         src, dst = [], []
-        if level is not None:
-            same = self.find(level, index)
+        sel = np.arange(len(ids))
+        if beside is not None:
+            same = self.find_beside(ids, *beside, order)
             direct = same >= 0
             direct[direct] = self.child[same[direct]] < 0
             src.append(ids[direct])
             dst.append(same[direct])
-            keep = ~direct
-            ids, qlo, qhi = ids[keep], qlo[keep], qhi[keep]
-            start = np.where(same[keep] >= 0, same[keep], self._holding(ids, qlo, qhi, start[keep]))
-        if len(ids):
+            sel = np.flatnonzero(~direct)
+        if len(sel):
+            qlo, qhi = box(sel)
+            if beside is None:
+                start = roots(qlo)
+            else:
+                start = same[sel]
+                none = np.flatnonzero(start < 0)
+                start[none] = self._holding(ids[sel[none]], qlo[none], qhi[none], roots(qlo[none]))
             qi, leaf = self.overlapping(qlo, qhi, start)
-            src.append(ids[qi])
+            src.append(ids[sel][qi])
             dst.append(leaf)
         return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
 
@@ -387,6 +430,12 @@ class _Tree:
         per_root = sp.units_per_root()
         level = self.level[ids].astype(np.int64)
         index = self.index[ids]
+        lo, hi = self.box_units(ids)
+        order = self.key_order(ids)
+
+        def roots(qlo):
+            return np.ravel_multi_index(tuple((qlo // per_root).T), sp.root_shape)
+
         src, dst = [], []
         for a in range(sp.ndim):
             count = np.int64(sp.root_shape[a]) << level[:, a]       # cells along axis a at each cell's level
@@ -400,16 +449,17 @@ class _Tree:
                     j = j[rows]
                 if not len(rows):
                     continue
-                nb = index[rows].copy()
-                nb[:, a] = j
-                lo, hi = self.box_units(ids[rows])
-                qlo, qhi = lo.copy(), hi.copy()
-                qlo[:, a] = hi[:, a] if s > 0 else lo[:, a] - 1
-                if sp.periodic[a]:
-                    qlo[:, a] %= total[a]
-                qhi[:, a] = qlo[:, a] + 1
-                root = np.ravel_multi_index(tuple((qlo // per_root).T), sp.root_shape)
-                pair = self.across(ids[rows], qlo, qhi, root, level[rows], nb)
+
+                def box(sel, rows=rows, a=a, s=s):
+                    r = rows[sel]
+                    qlo, qhi = lo[r].copy(), hi[r].copy()
+                    qlo[:, a] = hi[r, a] if s > 0 else lo[r, a] - 1
+                    if sp.periodic[a]:
+                        qlo[:, a] %= total[a]
+                    qhi[:, a] = qlo[:, a] + 1
+                    return qlo, qhi
+
+                pair = self.across(ids[rows], box, roots, (a, j), restricted(order, rows, len(ids)))
                 src.append(pair[0])
                 dst.append(pair[1])
         return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
