@@ -850,6 +850,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
     prev_hi = math.inf
     while True:
         rounds += 1
+        round_start = time.perf_counter()
         seeds_all = sp.containing(t, q_pos, q_rot)
         k_over, reached, complete = eng.flood(seeds_all, deadline)
         g = _Graph(t.n, eng.src, eng.dst, reached)
@@ -911,6 +912,9 @@ def check3d(scene: Scene3D) -> CageResult3D:
                 choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]
         else:
             choice_ids = [g.ids[cand]]
+        # the refinement stops early enough for the next round's flood and graph work (about this
+        # round's) to end by the time cap, so a check overruns its cap by little
+        eng.deadline = deadline - (time.perf_counter() - round_start)
         for ids in choice_ids:
             if eng.refine(ids, open_soft):
                 break
