@@ -144,7 +144,8 @@ from ..geometry.parts3d import REFERENCE_POINTS, Parts3D
 from ..poses import quat_normalize, quat_to_matrix, rotation_factor
 from .clearance import ROUNDING_OPS, rounding_allowance
 
-CHUNKS = (16, 256, 2048)  # configurations per jitted evaluation: few compiled shapes per scene structure
+CHUNKS = (256, 2048)  # configurations per jitted evaluation: few compiled shapes per scene structure (each
+                      # shape traced and lowered costs 0.3-0.8 s on first use, even with the compilation cache)
 N_RAW = 6                # obj, out, in for rigid parts, then for rigid ∪ soft parts
 ROUNDING_OPS_3D = 96     # rounded operations on the longest chain of a 3D bound (rounding_allowance_3d)
 _BLOCK = 16              # samples per scan step
@@ -605,25 +606,22 @@ def kernel_arrays(geom: Geometry3D) -> tuple:
 
 
 def _pieces(n: int) -> list[tuple[int, int]]:
-    """``(start, size)`` of the kernel calls for ``n`` poses, sizes from ``CHUNKS``: the largest chunk
-    while at least that many poses are left, then the middle one for the rest (or one largest chunk
-    where the middle ones would add up to as much), the smallest for a rest of at most its size; only
-    the last call is padded, by less than a middle chunk (a single largest chunk of 2,048 for 300 poses
-    wasted 85 % of its work)."""
-    small, mid, big = CHUNKS
+    """``(start, size)`` of the kernel calls for ``n`` poses, sizes from ``CHUNKS``: the large chunk while
+    at least that many poses are left, then small ones for the rest (or one large chunk where the small
+    ones would add up to as much); only the last call is padded, by less than a small chunk (a single
+    large chunk of 2,048 for 300 poses wasted 85 % of its work)."""
+    small, big = CHUNKS
     out, s = [], 0
     while n - s >= big:
         out.append((s, big))
         s += big
     rest = n - s
-    if 0 < rest <= small:
-        out.append((s, small))
-    elif rest > 0:
-        k = -(-rest // mid)
-        if k * mid >= big:
+    if rest > 0:
+        k = -(-rest // small)
+        if k * small >= big:
             out.append((s, big))
         else:
-            out += [(s + i * mid, mid) for i in range(k)]
+            out += [(s + i * small, small) for i in range(k)]
     return out
 
 
