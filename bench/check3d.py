@@ -131,7 +131,7 @@ def worker(path: str, repeats: int, overrides: list[str]) -> dict:
     from cagejax.cli import tune_host_memory
     from cagejax.config import ConfigError, load_scene
 
-    tune_host_memory()                   # as `cagejax check` does (its host side reuses freed memory)
+    tune_host_memory()                   # as `cagejax check` does (malloc keeps freed memory, no huge pages)
     name = os.path.splitext(os.path.basename(path))[0]
     try:
         scene = load_scene(path, overrides)

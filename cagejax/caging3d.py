@@ -84,7 +84,7 @@ import numpy as np
 
 from .cspace import clearance3d as _cl3
 from .cspace.sparse import LOWER_R, LOWER_S, NOMINAL_R, NOMINAL_S, UPPER_R, UPPER_S, PlanarCells, SparseResult, \
-    _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from, restricted
+    _EdgesAndRefinement, _Graph, _Tree, _local_focus, flood_from
 from .poses import SymmetryZones, quaternion, rotation_factor
 from .poses.so3_cells import CubeSurfaceCells, direction_cells, rotation_cells
 from .shapes3d import SHAPES_3D
@@ -403,13 +403,7 @@ class PoseSpace3D:
         src, dst = [], []
 
         def facet(rows, a, s):               # side s of axis a, the same-level cell across it in the tree
-            def box(sel):
-                r = rows[sel]
-                qlo, qhi = lo[r].copy(), hi[r].copy()
-                qlo[:, a] = hi[r, a] if s > 0 else lo[r, a] - 1
-                qhi[:, a] = qlo[:, a] + 1
-                return qlo, qhi
-            pair = tree.across(ids[rows], box, self.roots, (a, index[rows, a] + s), restricted(order, rows, len(ids)))
+            pair = tree.across_facet(ids, rows, a, s, index[rows, a] + s, lo, hi, self.roots, order)
             src.append(pair[0])
             dst.append(pair[1])
 

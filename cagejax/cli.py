@@ -63,10 +63,10 @@ def tune_host_memory() -> bool:
     arrays to be backed by transparent huge pages. The sparse engines make and drop arrays of tens to
     hundreds of MB every round (edge lists, masks, graphs, probe boxes); with the defaults each new one
     faults its pages in again, and NumPy's huge pages make the kernel clear 2 MB at every such fault
-    (measured on a 3D check: about 40 % of its CPU time spent in the system clearing pages, bench/README.md). The
-    peak memory is what it was; the process just keeps its peak until it ends. Process-wide, so only
-    the CLI and the benchmarks call it; a no-op with ``CAGEJAX_TUNE_MEMORY=0``. Returns whether every
-    setting took effect (the malloc ones need glibc)."""
+    (measured on a 3D check: about 40 % of its CPU time spent in the system clearing pages,
+    bench/README.md). The peak memory is what it was; the process just keeps its peak until it ends.
+    Process-wide, so only the CLI and the benchmarks call it; a no-op with ``CAGEJAX_TUNE_MEMORY=0``.
+    Returns whether every setting took effect (the malloc ones need glibc)."""
     if os.environ.get("CAGEJAX_TUNE_MEMORY", "1") == "0":
         return False
     import numpy as np

@@ -9,6 +9,8 @@ import platform
 import subprocess
 import sys
 
+import pytest
+
 from cagejax.cli import tune_host_memory
 
 
@@ -24,7 +26,7 @@ def test_large_arrays_come_from_the_heap_once_set():
     # glibc reports mmapped bytes in mallinfo2().hblkhd: a 256 MB array freed and made again is mapped
     # afresh by default, and taken from the heap (no mapping) once tune_host_memory() ran
     if not (sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"):
-        return
+        pytest.skip("mallinfo2 and mallopt are glibc's")
     code = """
 import ctypes, numpy as np
 from cagejax.cli import tune_host_memory

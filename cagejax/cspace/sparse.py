@@ -173,7 +173,7 @@ class PlanarCells:
 # the tree of cells
 
 
-def restricted(order: np.ndarray, rows: np.ndarray, n: int) -> np.ndarray:
+def _restricted(order: np.ndarray, rows: np.ndarray, n: int) -> np.ndarray:
     """The argsort of ``x[rows]`` from an argsort ``order`` of ``x[:n]`` (``rows`` ascending)."""
     if len(rows) == n:
         return order
@@ -402,6 +402,23 @@ class _Tree:
             dst.append(leaf)
         return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
 
+    def across_facet(self, ids: np.ndarray, rows: np.ndarray, a: int, s: int, j: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray, roots, order: np.ndarray, period: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`across` the facet at side ``s`` (±1) of axis ``a`` of the cells ``ids[rows]`` (``rows``
+        ascending), whose cell of the same levels there has index ``j`` on ``a``: ``lo``, ``hi`` are the
+        boxes of all of ``ids`` and ``order`` the argsort of their keys (:meth:`key_order`); ``period``:
+        the axis's length in units where it wraps. The probe boxes are made only for the cells the key
+        lookup leaves open."""
+        def box(sel):
+            r = rows[sel]
+            qlo, qhi = lo[r].copy(), hi[r].copy()
+            qlo[:, a] = hi[r, a] if s > 0 else lo[r, a] - 1
+            if period is not None:
+                qlo[:, a] %= period
+            qhi[:, a] = qlo[:, a] + 1
+            return qlo, qhi
+        return self.across(ids[rows], box, roots, (a, j), _restricted(order, rows, len(ids)))
+
     def _holding(self, ids: np.ndarray, qlo: np.ndarray, qhi: np.ndarray, root: np.ndarray) -> np.ndarray:
         """For each cell of ``ids``, its smallest ancestor whose box holds the probe box ``[qlo, qhi)``, or
         ``root`` (the root cell holding the probe) where no ancestor does (the probe lies in another root).
@@ -449,17 +466,8 @@ class _Tree:
                     j = j[rows]
                 if not len(rows):
                     continue
-
-                def box(sel, rows=rows, a=a, s=s):
-                    r = rows[sel]
-                    qlo, qhi = lo[r].copy(), hi[r].copy()
-                    qlo[:, a] = hi[r, a] if s > 0 else lo[r, a] - 1
-                    if sp.periodic[a]:
-                        qlo[:, a] %= total[a]
-                    qhi[:, a] = qlo[:, a] + 1
-                    return qlo, qhi
-
-                pair = self.across(ids[rows], box, roots, (a, j), restricted(order, rows, len(ids)))
+                pair = self.across_facet(ids, rows, a, s, j, lo, hi, roots, order,
+                                         total[a] if sp.periodic[a] else None)
                 src.append(pair[0])
                 dst.append(pair[1])
         return (np.concatenate(src), np.concatenate(dst)) if src else (np.zeros(0, np.int64),) * 2
