@@ -102,6 +102,7 @@ def _within(value, bounds):
 SUPPORTED_SHAPES = tuple(SHAPES_3D)      # every 3D shape of the library has a certified check
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 LEAK_PATHS = 32          # leak paths refined per round while a cage is being proved (_focus)
+ZONE_GROWTH = 1.5        # the wall's zone (grid.wall_zone) grows by this factor at every stalled round (_wall_zone)
 STALL = 0.99             # a round that leaves the escape clearance's upper bound above STALL x its last value stalls (_focus)
 MAX_SAMPLES = 1 << 17     # object samples (and hand rows) per evaluation at the finest spacing step (cost, memory)
 CAPTURE_UNITS = {"translations": "m^3", "directions": "m^3*sr", "rotations": "m^3*SO(3) fraction"}
@@ -132,6 +133,7 @@ class GridSpec3D:
     rotation_levels: int | None = None
     sample_spacing: float | None = None
     spacing_steps: int = 6
+    wall_zone: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -726,7 +728,7 @@ class _Engine(_EdgesAndRefinement):
         return flood_from(self, seeds, deadline)
 
 
-def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: float | None = None) -> list:
+def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: float | None = None, zone=None) -> list:
     """Where refining helps first while ``K⁺`` leaks out with rotation cells, likelier first (local
     masks; translations only use the 2D engine's focus). Two paths from
     ``q_obj`` to the distant set (fewest hops): the *escape* path through the cells whose nominal
@@ -741,6 +743,9 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
     and the deep ones (nominal below −1/8 of the cell's interval width) first: a closed wall of
     blocked cells can run where the penetration is deepest, and a cell whose centre is free is never
     blocked. Then both paths, then the paths with their neighbours and the near cells.
+
+    ``zone`` (:func:`_wall_zone`): where given, the wall's near cells and leak cells are only those in
+    it (the paths and the lists after the wall's are not restricted).
 
     ``stalled`` (the previous round lowered the upper bound ``U`` of the escape clearance by less
     than 1 %): first the *channel* at ``U/2``, the near cells with upper bound at least ``U/2`` and
@@ -768,6 +773,9 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
     if tau > 0:
         return [escape, both, tube, tube | near]
     # the nominal field says caged: the whole wall around the cage is needed, not a few paths through it
+    if zone is not None:
+        near &= zone
+        leak &= zone
     wall = (leak | near) & (nominal < 0)
     with np.errstate(invalid="ignore"):      # distant cells: infinite widths (never in the wall)
         depth = nominal / np.maximum(b[:, UPPER_R] - b[:, LOWER_R], 1e-12)     # < 0 in the wall: deeper if lower
@@ -776,6 +784,27 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
         half = 0.5 * upper_tau
         return [near & (b[:, UPPER_R] >= half) & (nominal < half), deep, wall, both, tube, tube | near]
     return [deep, wall, both, tube, tube | near]
+
+
+def _wall_zone(g: _Graph, kov, b, seeds, far, tree: _Tree, space: PoseSpace3D, scale: float) -> np.ndarray | None:
+    """Local mask of the *zone* where the wall around a cage is looked for first (:func:`_focus`): the
+    cells whose translation box comes within ``scale`` root cell widths (the widest axis's, m) of the
+    bounding box of the *nominal cage*, i.e. of the cells of ``q_obj`` and those joined to them through
+    cells of ``K⁺`` with a non-negative nominal clearance. None where that cage reaches the distant set.
+
+    Why: a leaking ``K⁺`` is flooded far out (on the cup in the U gripper most of its cells lay 20-80
+    mm from ``q_obj``, where the thin walls and rods leave coarse cells undecided), and the *near* cells
+    and leak paths ran through all of it; a closed wall of blocked cells needs only the C-obstacle just
+    around the cage. The order of refinement is all it changes: every verdict stays certified, and the
+    lists after the wall's still hold the rest."""
+    k_nom = g.reached(kov & (b[:, NOMINAL_R] >= 0), seeds)
+    k_nom[seeds] = True
+    if (k_nom & far).any():
+        return None
+    margin = scale * float(np.max(space.root_width))
+    lo_n, hi_n = space.translation_box(tree.level[g.ids[k_nom]], tree.index[g.ids[k_nom]])
+    lo, hi = space.translation_box(tree.level[g.ids], tree.index[g.ids])
+    return np.all(hi >= lo_n.min(0) - margin, 1) & np.all(lo <= hi_n.max(0) + margin, 1)
 
 
 def check3d(scene: Scene3D) -> CageResult3D:
@@ -842,6 +871,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
     caged = soft = None
     t = eng.tree
     prev_hi = math.inf
+    zone_scale = spec.wall_zone
     while True:
         rounds += 1
         round_start = time.perf_counter()
@@ -900,7 +930,11 @@ def check3d(scene: Scene3D) -> CageResult3D:
             if sp.k:
                 stalled = hi_esc > STALL * prev_hi
                 prev_hi = hi_esc
-                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled, hi_esc)] + [g.ids[cand]]
+                zone = None
+                if zone_scale is not None:
+                    zone_scale *= ZONE_GROWTH if stalled else 1.0
+                    zone = _wall_zone(g, kov, b, sd, far, t, sp, zone_scale)
+                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled, hi_esc, zone)] + [g.ids[cand]]
             else:                            # translations only: the 2D engine's focus
                 first, second = _local_focus(g, kov, b, sd, far)
                 choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]

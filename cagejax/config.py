@@ -20,7 +20,7 @@ dimension decides which ``primitives`` family is meant) and 3D poses and grid::
     hand:   {type: primitives, params: {rigid: [...], soft: [...]}, pose: {pos: [...], quat: [...]}}
     grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
              max_cells: 4000000, max_seconds: 60, rotation_base: null, rotation_levels: null,
-             sample_spacing: null}
+             sample_spacing: null, wall_zone: null}
 
 (``quat`` optional, unit within 1e-3 and then normalised.) A 3D ``sweep`` takes the hand's scalar
 parameters (``width`` of a ``u_gripper``; ``theta1``, ``theta2`` of a ``finger_hand``, in rad) and the
@@ -336,7 +336,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
 
 _TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "candidates"}
 _GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds",
-            "rotation_base", "rotation_levels", "sample_spacing"}
+            "rotation_base", "rotation_levels", "sample_spacing", "wall_zone"}
 QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
 
 
@@ -387,6 +387,9 @@ def _grid_3d(source, g: dict):
     if g.get("sample_spacing") is not None:
         out["sample_spacing"] = _positive(source, "grid.sample_spacing", g["sample_spacing"],
                                           "must be null (the mean root cell width) or a positive, finite length (m)")
+    if g.get("wall_zone") is not None:
+        out["wall_zone"] = _positive(source, "grid.wall_zone", g["wall_zone"],
+                                     "must be null (no zone) or a positive, finite number of root cell widths")
     return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
                       max_refinements=_int(source, "grid.max_refinements",
                                            g.get("max_refinements", d.max_refinements), 0),

@@ -194,6 +194,8 @@ def test_pose_outside_the_box_and_bad_grid():
     assert _error(cfg).key == "grid.tolerance"
     cfg["grid"] = {"sample_spacing": -0.001}
     assert _error(cfg).key == "grid.sample_spacing"
+    cfg["grid"] = {"wall_zone": 0}
+    assert _error(cfg).key == "grid.wall_zone"
     cfg["grid"] = {"extra_levels": 2}        # not a config key
     assert _error(cfg).key == "grid.extra_levels"
 
@@ -272,3 +274,33 @@ def test_sweep_key_validated_and_the_check_certified(tmp_path, capsys):
     lo, hi = d["deformation_depth_bounds"]
     t = 0.032 - 0.0305
     assert 0 < lo <= t + 1e-6 and t - 1e-6 <= hi
+
+
+def test_wall_zone_holds_the_nominal_cage_and_stays_near_it():
+    """``_wall_zone`` on the caged shell's root cells: every cell of the nominal cage (and of ``q_obj``)
+    is in the zone, every zone cell's translation box comes within the margin of the cage's bounding
+    box, the cells farther out are left out; a nominal field that reaches the distant set gives none."""
+    from cagejax import caging3d as c3
+    from cagejax.cspace.sparse import NOMINAL_R, _Graph
+    scene = scene_from_dict(shell_config(0.022))
+    eng = c3._Engine(scene)
+    t, sp = eng.tree, eng.space
+    seeds = sp.containing(t, np.asarray(scene.pose[:3], np.float64), np.array(c3.IDENTITY))
+    kov, reached, complete = eng.flood(seeds, math.inf)
+    assert complete
+    g = _Graph(t.n, eng.src, eng.dst, reached)
+    b = t.bounds[g.ids].astype(np.float64)
+    far, kv, sd = t.distant[g.ids], kov[g.ids], g.local[seeds]
+    zone = c3._wall_zone(g, kv, b, sd, far, t, sp, 0.25)
+    cage = g.reached(kv & (b[:, NOMINAL_R] >= 0), sd)
+    cage[sd] = True
+    assert zone is not None and zone[cage].all()
+    lo, hi = sp.translation_box(t.level[g.ids], t.index[g.ids])
+    margin = 0.25 * float(np.max(sp.root_width))
+    top, bottom = hi[cage].max(0) + margin, lo[cage].min(0) - margin
+    assert np.all(lo[zone] <= top) and np.all(hi[zone] >= bottom)
+    outside = (lo > top).any(1) | (hi < bottom).any(1)
+    assert outside.sum() > g.m // 2 and not zone[outside].any()
+    b_open = b.copy()
+    b_open[:, NOMINAL_R] = 1.0                       # every cell nominally free: the cage reaches the distant set
+    assert c3._wall_zone(g, kv | far, b_open, sd, far, t, sp, 0.25) is None
