@@ -20,6 +20,7 @@ hand:
     theta2: 0.85
 grid:
   resolution: [64, 64, 64]
+  wall_zone: 0.5       # the wall around the cage refined first within half a root cell of it (docs/engine3d.md)
 sweep:
   theta1: {start: 0.5, stop: 2.0, num: 16}
   theta2: {start: 0.0, stop: 1.6, num: 17}

@@ -29,5 +29,6 @@ hand:
     side_offset: 0.0305
 grid:
   resolution: [64, 64, 64]
+  wall_zone: 0.5       # the wall around the cage refined first within half a root cell of it (docs/engine3d.md)
 sweep:
   width: {start: 0.056, stop: 0.096, num: 21}
