@@ -120,7 +120,10 @@ class GridSpec3D:
     times (fewer where the samples would exceed :data:`MAX_SAMPLES`). ``tolerance`` (m): a
     condition whose certified interval around its threshold is narrower stops being refined
     (``unknown``). ``max_cells``: evaluated cells; ``max_seconds``: wall time of
-    the refinement (both caps give ``unknown`` with the reason)."""
+    the refinement (both caps give ``unknown`` with the reason). ``wall_zone``: None (off), or how
+    far beyond the nominal cage, in root cell widths, the wall around a cage is refined first (grown
+    by ``ZONE_GROWTH`` at every stalled round; :func:`_wall_zone`, docs/engine3d.md "The wall's
+    zone"); with rotation cells only (a sphere's check keeps the 2D engine's order)."""
     resolution: tuple[int, int, int] = (64, 64, 64)
     coarse_levels: int = 2
     max_refinements: int = 2
