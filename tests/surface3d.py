@@ -212,7 +212,9 @@ def compare_sdf(values, pieces, pts, rng, cloud_n=400_000, cover=2.5e-4, exact_o
     d = cloud_distance(cloud, pts)
     inside = union_inside(pieces, pts)
     v = np.asarray(values, np.float64)
-    assert np.all((v <= f32) | ~inside) and np.all((v >= -f32) | inside), "wrong sign"
+    bad = ~(((v <= f32) | ~inside) & ((v >= -f32) | inside))
+    assert not bad.any(), (f"wrong sign at {int(bad.sum())} of {len(v)} points, e.g. {pts[bad][:3].tolist()}: "
+                           f"value {v[bad][:3].tolist()}, inside {inside[bad][:3].tolist()}, cloud distance {d[bad][:3].tolist()}")
     assert np.all(np.abs(v) <= d + f32), f"overstates by {np.max(np.abs(v) - d):.2e} m"
     if factor is not None:
         assert np.all(np.abs(v) >= factor * (d - cover)), "understates beyond the stated factor"
