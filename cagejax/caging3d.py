@@ -805,9 +805,8 @@ def _wall_zone(g: _Graph, kov, b, seeds, far, tree: _Tree, space: PoseSpace3D, s
     if (k_nom & far).any():
         return None
     margin = scale * float(np.max(space.root_width))
-    lo_n, hi_n = space.translation_box(tree.level[g.ids[k_nom]], tree.index[g.ids[k_nom]])
     lo, hi = space.translation_box(tree.level[g.ids], tree.index[g.ids])
-    return np.all(hi >= lo_n.min(0) - margin, 1) & np.all(lo <= hi_n.max(0) + margin, 1)
+    return np.all(hi >= lo[k_nom].min(0) - margin, 1) & np.all(lo <= hi[k_nom].max(0) + margin, 1)
 
 
 def check3d(scene: Scene3D) -> CageResult3D:

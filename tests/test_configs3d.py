@@ -45,7 +45,7 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
 
 # Configs whose full certified check is run here: the sphere (a fraction of a second) and the dumbbell in
 # the U gripper (7 s warm, 25 s in a fresh process). Others measured (bench/check3d.py, bench/README.md) to
-# give a certain verdict within the check's 60 s cap at the config's own resolution, 8–48 s each warm, are
+# give a certain verdict within the check's 60 s cap at the config's own resolution, 5–58 s each in a fresh process, are
 # left to the benchmark to keep the suite's time (BENCH_DECIDED); the rest were still `unknown` at the cap
 # on the development machine. The cap is raised here so that a slow or cold machine (compilation counts
 # against it) still reaches the verdict.
@@ -100,7 +100,7 @@ def test_object_pose_is_free_and_squeezed(path):
 @pytest.mark.parametrize("path", CONFIGS_3D, ids=_name)
 def test_certified_check_gives_the_documented_verdict(path):
     if _name(path) in BENCH_DECIDED:
-        pytest.skip("decided within the 60 s cap in 8-48 s warm (bench/README.md): bench/check3d.py runs it")
+        pytest.skip("decided within the 60 s cap in 5-58 s in a fresh process (bench/README.md): bench/check3d.py runs it")
     if _name(path) not in FAST_CHECK:
         pytest.skip("its certified check was still unknown at the 60 s cap (bench/README.md, check3d.py); "
                     "bench/check3d.py runs it")
