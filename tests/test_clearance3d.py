@@ -4,6 +4,7 @@ boundary samples, invariances, and checks that the h/2 and the hand-in-object te
 
 import dataclasses
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -523,20 +524,42 @@ def ellipsoid_scene(rng, hand_skeleton=False):
 @pytest.mark.parametrize("hand_skeleton", [False, True], ids=["samples", "hand-skeleton"])
 def test_bounds_sound_bound_sdf_object(hand_skeleton):
     """An ellipsoid, whose SDF only bounds the distance (by up to min/max of its radii): the bounds still
-    enclose the exact distance, because a positive ``in`` (or a positive SDF at a hand-skeleton point)
-    is kept out of ``upper``; letting it in makes ``upper`` fall below the true distance on the same
-    scenes."""
+    enclose the exact distance, because a positive ``in`` is kept out of ``upper`` and a positive SDF at
+    a hand-skeleton point enters it scaled by max/min of the radii; taking either as the distance (as
+    for an SDF exact outside) makes ``upper`` fall below the true distance on the same scenes."""
     rng = np.random.default_rng(9)
     bad_if_used = 0
     for _ in range(2):
         geom, truth = ellipsoid_scene(rng, hand_skeleton)
-        assert geom.in_cap == 0.0
+        radii = np.asarray(geom.shape.radii, np.float64)
+        assert geom.outside_factor == pytest.approx(radii.max() / radii.min()) and geom.outside_factor > 1.2
         cells = random_cells(rng, 40, 0.035, 0.002, 0.3)
         state = rng.bit_generator.state
         assert check_sound(geom, cells, rng, truth) == 0
         rng.bit_generator.state = state
-        bad_if_used += check_sound(dataclasses.replace(geom, in_cap=np.inf), cells, rng, truth)
+        bad_if_used += check_sound(dataclasses.replace(geom, outside_factor=1.0), cells, rng, truth)
+        if hand_skeleton:            # the factor is what gives the spheres' rows an upper bound apart
+            pos, quat = np.stack([c[0] for c in cells]), np.stack([c[1] for c in cells])
+            hw, alpha = np.stack([c[2] for c in cells]), np.array([c[3] for c in cells])
+            finite = [np.isfinite(c3.evaluate(g, pos, quat, cells=(hw, alpha))[5]).sum()
+                      for g in (geom, dataclasses.replace(geom, outside_factor=np.inf))]
+            assert finite[0] > finite[1], finite
     assert bad_if_used > 0
+
+
+def test_ellipsoid_outside_factor_bounds_the_distance():
+    """Outside an ellipsoid the exact distance is at most max/min of the radii times its SDF bound."""
+    rng = np.random.default_rng(4)
+    for radii in ([0.03, 0.02, 0.012], [0.029, 0.029, 0.036]):
+        shape = Ellipsoid.build(radii)
+        r = np.asarray(shape.radii, np.float64)
+        p = rng.normal(size=(4000, 3)) * r * rng.uniform(1.0, 3.0, (4000, 1))
+        p = p[np.sum((p / r) ** 2, 1) > 1.0 + 1e-6]
+        exact = ellipsoid_distance_np(p, r)
+        bound = np.asarray(shape.sdf(jnp.asarray(p, jnp.float32)), np.float64)
+        k = shape.sdf_outside_factor()
+        assert np.all(bound <= exact + 1e-7) and np.all(exact <= k * bound + 1e-7)
+        assert np.max(exact / bound) > 0.9 * k ** 0.5          # not vacuous: the factor is needed
 
 
 # --- the hand-skeleton form against capsules, rods, tori and boxes ----------------------------------
@@ -661,3 +684,42 @@ def test_surface_rows_cover_box_and_cylinder_boundaries():
     parts = Parts3D.make(boxes=[box], cylinders=[cyl])
     _, _, rest = c3.hand_rows(parts, 0.002, err, object_diameter=0.05, object_samples=10 ** 6)
     assert rest.count == 1 and rest.counts["cylinders"] == 1                # the 8.5 cm cylinder could hold it
+
+
+def test_thin_parts_become_surface_rows_deep_and_sound():
+    """A palm plate and a palm disc 10 mm thick under a 40 x 40 x 30 mm cuboid: the cuboid holds a ball
+    30 mm across, so it never fits inside them, and they are seen through points of their surface even
+    though those cost more than the cuboid's samples. Where the plate's top face runs through the
+    cuboid's centre, the samples can only be 5 mm inside it (half its thickness) while its surface points
+    lie 15 mm inside the cuboid: the upper bound proves 15 mm of penetration instead of 5. The bounds bracket the distance
+    from dense points of the parts at random cells."""
+    rng = np.random.default_rng(8)
+    shape = Cuboid.build([0.04, 0.04, 0.03])
+    half = np.asarray(shape.half_size, np.float64)
+    plate = Parts3D.make(boxes=[[0.0, 0.0, -0.005, 0.06, 0.06, 0.005]])
+    disc = Parts3D.make(cylinders=[[0.0, 0.0, -0.01, 0.0, 0.0, 0.0, 0.06]])
+    box = [[-0.15] * 3, [0.15] * 3]
+    eps = 5e-4
+    for rigid in (plate, disc):
+        geom = c3.geometry(shape, rigid, Parts3D.make(), 0.004, translation_box=box, use_hand_skeleton=True)
+        assert geom.sampled_rigid.count == 0                        # rows, although dearer than the samples
+        args = (0.001, geom.sample_error, 0.2, geom.sample_count)
+        assert c3.hand_rows(rigid, *args)[2].count == 1             # not thin: left with the samples
+        assert c3.hand_rows(rigid, *args, object_width=0.03)[2].count == 0
+        samples_only = c3.geometry(shape, rigid, Parts3D.make(), 0.004, translation_box=box)
+        middle = np.array([[0.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0, 0.0]])  # the top face through its centre
+        b_rows = c3.evaluate(geom, *middle, cells=(np.zeros((1, 3)), 0.0))[:, 0]
+        b_samples = c3.evaluate(samples_only, *middle, cells=(np.zeros((1, 3)), 0.0))[:, 0]
+        assert b_samples[2] > -0.0055 and b_rows[2] < -0.0145, (b_samples[2], b_rows[2])
+        pts = _part_points(rigid, eps)[0]
+        bad = checked = 0
+        for cp, cq, hw, alpha in random_cells(rng, 30, 0.03, 0.003, 0.5):
+            cp = cp + np.array([0.0, 0.0, 0.01])
+            b = c3.evaluate(geom, cp[None], cq[None], cells=(hw, alpha))[:, 0]
+            t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
+            local = np.einsum("nji,nkj->nki", quat_matrix(q), pts[None] - t[:, None])
+            d = np.min(box_sdf(local, half), 1)                     # >= the exact distance, by <= eps
+            apart, overlap = d - eps > 0, d < 0
+            bad += int(np.sum(overlap & (b[0] > 1e-9))) + int(np.sum(apart & ((b[0] > d + 1e-9) | (b[2] < d - eps - 1e-9))))
+            checked += int(np.sum(apart)) + int(np.sum(overlap))
+        assert checked > 300 and bad == 0

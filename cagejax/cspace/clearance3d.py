@@ -97,8 +97,13 @@ pose ``q'`` of the cell:
 - *Blocked / distance from above.* ``dist(c_j, O(q')) <= max(s_j + m_j + |w|, 0)`` where ``sdf_O`` is
   exact outside (``s_j >= 0``), and also when ``s_j < 0``: the ball ``B(l_j, −s_j)`` lies in the object,
   and the cell's poses move it by at most ``|w| + m_j``. The ball ``B(c_j, r'_j)`` lies in the part, so
-  the distance is at most ``s_j + m_j + |w| − r'_j``, and a negative value proves an overlap. For a
-  ``"bound"`` SDF only the rows with ``s_j < 0`` are used.
+  the distance is at most ``s_j + m_j + |w| − r'_j``, and a negative value proves an overlap. A
+  ``"bound"`` SDF may understate a positive ``s_j``; where the shape proves a factor ``k`` with
+  ``dist(·, O) <= k·sdf_O`` outside (:meth:`~cagejax.shapes3d.base.Shape3D.sdf_outside_factor`: the
+  ellipsoid's ratio of its largest to its least radius) the row enters with ``k·s_j`` in place of
+  ``s_j``, else only the rows with ``s_j < 0`` are used. (The foam cylinders around an egg: their axis
+  lies outside it while the egg presses into them, so without ``k`` no row could ever prove the foam
+  squeezed.)
 
 *Surface rows.* A box or a wide cylinder ``P`` is seen through points of its *boundary* (``r_j = r'_j =
 0``, every boundary point within ``e_j`` of a row) when it is narrower than the object: its diameter
@@ -265,7 +270,7 @@ def cylinder_surface(row: np.ndarray, error: float) -> np.ndarray:
 
 
 def hand_rows(parts: Parts3D, spacing: float, surface_error: float = 0.0, object_diameter: float = 0.0,
-              object_samples: int = 0) -> tuple[np.ndarray, float, Parts3D]:
+              object_samples: int = 0, object_width: float = 0.0) -> tuple[np.ndarray, float, Parts3D]:
     """The parts of a hand seen from the object (*hand-skeleton form*, module docstring): ``rows[M, 6]``
     (:data:`HAND_COLUMNS`), the largest covering error of a row (m) and the *rest*: a :class:`Parts3D`
     of the parts left to the object's samples.
@@ -278,9 +283,15 @@ def hand_rows(parts: Parts3D, spacing: float, surface_error: float = 0.0, object
 
     With ``surface_error > 0`` the boxes and the other cylinders become *surface rows* (points of their
     boundary, radii 0, within ``surface_error`` of every boundary point: :func:`box_surface`,
-    :func:`cylinder_surface`) when the part is narrower than ``object_diameter`` (a lower bound of the
-    object's diameter: then the object never fits inside the part) and its points cost less than the
-    ``object_samples`` evaluations it takes off (``ROW_COST`` each); the others stay with the samples."""
+    :func:`cylinder_surface`) when the object never fits inside the part and either the part is *thin*
+    or its points cost less than the ``object_samples`` evaluations it takes off (``ROW_COST`` each);
+    the others stay with the samples. The object never fits inside a part narrower than
+    ``object_diameter`` (a lower bound of the object's diameter) nor inside one thinner than
+    ``object_width`` (twice the radius of a ball inside the object; a box's thickness is its least
+    side, a cylinder's the least of its length and its diameter): such a part is *thin*. The object's
+    samples enter a thin part at most half its thickness deep, while its boundary points lie as deep
+    inside the object as the object's own inner ball: a way through a palm plate then needs that much
+    penetration, and coarse cells already prove it blocked (docs/engine3d.md)."""
     act = {k: np.asarray(getattr(parts, k + "_active"), bool) for k in ("box", "sphere", "capsule", "cylinder",
                                                                          "torus")}
     cyl = np.asarray(parts.cylinders, np.float64)
@@ -309,13 +320,15 @@ def hand_rows(parts: Parts3D, spacing: float, surface_error: float = 0.0, object
     wide = cyl[act["cylinder"] & ~rod]
     keep_boxes, keep_wide = np.ones(len(boxes), bool), np.ones(len(wide), bool)
     if surface_error > 0:
-        for rows_of, keep, surface, diameter in (
-                (boxes, keep_boxes, box_surface, lambda row: 2 * np.linalg.norm(row[3:6])),
-                (wide, keep_wide, cylinder_surface, lambda row: math.hypot(np.linalg.norm(row[3:6] - row[0:3]), 2 * row[6]))):
+        for rows_of, keep, surface, diameter, thickness in (
+                (boxes, keep_boxes, box_surface, lambda row: 2 * np.linalg.norm(row[3:6]), lambda row: 2 * np.min(row[3:6])),
+                (wide, keep_wide, cylinder_surface, lambda row: math.hypot(np.linalg.norm(row[3:6] - row[0:3]), 2 * row[6]),
+                 lambda row: min(np.linalg.norm(row[3:6] - row[0:3]), 2 * row[6]))):
             for i, row in enumerate(rows_of):
-                if diameter(row) < object_diameter:
+                thin = thickness(row) < object_width
+                if thin or diameter(row) < object_diameter:
                     pts = surface(row, surface_error)
-                    if ROW_COST * len(pts) < object_samples:
+                    if thin or ROW_COST * len(pts) < object_samples:
                         add(pts, 0.0, 0.0, surface_error)
                         err = max(err, surface_error)
                         keep[i] = False
@@ -391,13 +404,14 @@ def _object_terms(shape, parts: Parts3D, rot, pos, kappa, radius):
     return jnp.min(out, axis=0), jnp.min(out_m, axis=0), jnp.min(in_m, axis=0)
 
 
-def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap):
+def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, outside_factor):
     """``(out, out_moved, in_moved)`` (``[C]`` each) of the hand rows ``(c_j, r_j, r'_j, e_j)``
     (:func:`hand_rows`): with ``l_j = Rᵀ (c_j − t)``, ``s_j = sdf_O(l_j)`` and ``m_j = κ·min(|l_j|, ρ)``,
     ``out = min_j (s_j − r_j)`` (nominal), ``out_moved = min_j (s_j − r_j − e_j − m_j)`` and
-    ``in_moved = min_j (s_j + m_j − r'_j)`` over the rows whose ``s_j < in_cap`` (a ``"bound"`` SDF
-    may understate a positive distance: only its negative values are used there). Module docstring,
-    *hand-skeleton form*."""
+    ``in_moved = min_j (s̄_j + m_j − r'_j)`` with ``s̄_j = s_j`` where ``s_j < 0`` and ``k·s_j``
+    elsewhere, ``k = outside_factor`` (1 where the SDF is exact outside; a ``"bound"`` SDF may
+    understate a positive distance by that factor, ``inf``: only its negative values are used). Module
+    docstring, *hand-skeleton form*."""
     shift = jnp.einsum("cji,cj->ci", rot, pos)                        # Rᵀ t, [C, 3]
 
     def body(carry, blk):                                            # blk: [K, 6]
@@ -408,7 +422,7 @@ def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap):
         v = shape.sdf_xyz(lx, ly, lz)                                   # [K, C]
         m = jnp.minimum(jnp.sqrt(lx * lx + ly * ly + lz * lz), radius) * kappa[None]
         outer, inner, err = blk[:, 3:4], blk[:, 4:5], blk[:, 5:6]
-        up = jnp.where(v < in_cap, v + m - inner, jnp.inf)
+        up = _outside_scaled(v, outside_factor) + m - inner
         return (jnp.minimum(carry[0], jnp.min(v - outer, axis=0)),
                 jnp.minimum(carry[1], jnp.min(v - outer - err - m, axis=0)),
                 jnp.minimum(carry[2], jnp.min(up, axis=0))), None
@@ -418,7 +432,14 @@ def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap):
     return mins
 
 
-def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius, in_cap):
+def _outside_scaled(v, k):
+    """``v`` where negative, else ``k·v`` (``inf`` when ``k`` is): an upper bound of the distance
+    outside from an SDF value ``v`` that understates it by at most the factor ``k``."""
+    return jnp.where(v < 0, v, jnp.where(k < jnp.inf, v * k, jnp.inf))
+
+
+def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius,
+           outside_factor):
     """``[12, C]``: per part set (rigid, then rigid ∪ soft) the rows ``obj, obj lowered, obj raised,
     out, out moved, in moved`` (:func:`_hand_min_over_samples`, :func:`_object_terms`); ``rigid`` and
     ``soft`` are the parts the samples see, the hand-skeleton rows (:func:`_hand_skeleton_terms`) of
@@ -429,7 +450,7 @@ def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft,
     sets = []
     for parts, rows in ((rigid, hand_rigid), (soft, hand_soft)):
         refs = _object_terms(shape, parts, rot, pos, kappa, radius)
-        skel = _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, in_cap)
+        skel = _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, outside_factor)
         sets.append(tuple(jnp.minimum(a, b) for a, b in zip(refs, skel)))
     out_r, out_s = sets
     both = [jnp.minimum(a, b) for a, b in zip(obj_r + out_r, obj_s + out_s)]
@@ -437,14 +458,14 @@ def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft,
 
 
 @jax.jit
-def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, in_cap, pos, quat):
+def raw_clearance(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, outside_factor, pos, quat):
     """``[6, C]``: obj, out, in for the rigid parts, then for rigid ∪ soft, at the object poses
     ``pos[C, 3]`` (m), ``quat[C, 4]`` (``w x y z``; hand frame). ``samples[M, 4]``: object-frame points
     and radii against the parts ``rigid`` and ``soft``; ``hand_rigid``, ``hand_soft``: hand-skeleton
     rows ``[K, 6]`` of the other parts (:func:`hand_rows`; module docstring; ``M`` and ``K``
     multiples of 16). Pure and traceable; float32 in the engine."""
     zero = jnp.zeros(pos.shape[:1], pos.dtype)
-    t = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, zero, 0.0, jnp.inf, in_cap)
+    t = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, zero, 0.0, jnp.inf, outside_factor)
     return t[jnp.array(_NOMINAL_ROWS)]
 
 
@@ -464,7 +485,7 @@ class Geometry3D:
     radius: float                 # ρ: object circumradius about its origin (m)
     bbox_rigid: np.ndarray        # [2, 3]: bounding box of the rigid parts (hand frame)
     bbox_all: np.ndarray          # … of rigid ∪ soft parts
-    in_cap: float                 # 'in' enters 'upper' only below this: +inf (SDF exact outside) or 0 ("bound")
+    outside_factor: float         # k: dist <= k·sdf_O outside (1: exact outside; inf: positive values unused)
     translation_limit: float      # T: largest |coordinate| of a pose the allowance covers (m)
     rounding: float               # float32 rounding allowance added to every bound (m)
     sampled_rigid: Parts3D = None  # the rigid parts the samples see (all of them without a hand skeleton)
@@ -497,6 +518,14 @@ def _diameter_lower_bound(points: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(hi - lo, axis=1))) if len(points) else 0.0
 
 
+def _width_lower_bound(shape) -> float:
+    """Twice the radius of a ball inside ``shape`` (m): the ball about its origin of radius ``−sdf(0)``
+    (no SDF overstates a depth), 0 where the origin is not inside. A part thinner than this cannot hold
+    the object."""
+    depth = -float(shape.sdf(jnp.zeros((1, 3), jnp.float32))[0])
+    return max(0.0, 2.0 * depth * (1 - 1e-5))          # less the float32 rounding of the depth
+
+
 def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_box=None,
              use_skeleton: bool | None = None, use_hand_skeleton: bool = False) -> Geometry3D:
     """Prepare the clearance of ``shape`` against one hand's ``rigid`` and ``soft`` parts with sample
@@ -526,7 +555,8 @@ def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_b
         # boxes and wide cylinders become surface rows where the object cannot fit inside them and
         # they need fewer points than the object's surface (skeleton objects keep their samples)
         diameter = 0.0 if skel is not None else _diameter_lower_bound(samples[:, :3])
-        args = (HAND_SPACING * spacing, err if skel is None else 0.0, diameter, len(samples))
+        width = 0.0 if skel is not None else _width_lower_bound(shape)
+        args = (HAND_SPACING * spacing, err if skel is None else 0.0, diameter, len(samples), width)
         rows_r, err_r, sampled_r = hand_rows(rigid, *args)
         rows_s, err_s, sampled_s = hand_rows(soft, *args)
         hand_err = max(err_r, err_s)
@@ -537,7 +567,7 @@ def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_b
     limit = float(np.max(np.abs(np.asarray(translation_box, np.float64))))
     rounding = rounding_allowance_3d(translation_box, np.stack([bbox_r, bbox_a]), rho)
     return Geometry3D(shape, rigid, soft, _padded(samples), len(samples), float(err), skel is not None, rho,
-                      bbox_r, bbox_a, 0.0 if shape.SDF_KIND == "bound" else math.inf, limit, rounding,
+                      bbox_r, bbox_a, float(shape.sdf_outside_factor()), limit, rounding,
                       sampled_r, sampled_s, _hand_rows(rows_r), _hand_rows(rows_s), float(hand_err))
 
 
@@ -550,7 +580,7 @@ def sdf_evaluations_per_config(geom: Geometry3D) -> int:
     return int(geom.samples.shape[0]) * parts + REFERENCE_POINTS * parts + hand
 
 
-def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
+def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, outside_factor, eps):
     """``[6, C]`` lower, nominal, upper (rigid, then rigid ∪ soft) of the cells centred at ``pos[C, 3]``
     with translation half-widths ``hw[C, 3]`` from their terms ``[12, C]`` (:func:`_terms`; module
     docstring; float32, ``eps`` covers the rounding)."""
@@ -562,7 +592,8 @@ def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
         gap = jnp.maximum(jnp.maximum(bbox[0] - (pos + hw), (pos - hw) - bbox[1]), 0.0)
         far = jnp.sqrt(jnp.sum(gap * gap, axis=-1))                     # translation box to parts' box
         lower = jnp.maximum(lower, far - radius - eps)
-        upper = jnp.minimum(obj_hi, jnp.where(in_m < in_cap, in_m, jnp.inf)) + tw + eps
+        # the reference points' 'in' where the SDF is exact outside, else only a negative one
+        upper = jnp.minimum(obj_hi, jnp.where((in_m < 0) | (outside_factor <= 1), in_m, jnp.inf)) + tw + eps
         nominal = jnp.clip(jnp.minimum(obj, out), lower, upper)
         res += [lower, nominal, upper]
     return jnp.stack(res)
@@ -570,13 +601,13 @@ def _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps):
 
 @jax.jit
 def cell_bounds(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, hw, kappa, e, radius,
-                bbox_rigid, bbox_all, in_cap, eps):
+                bbox_rigid, bbox_all, outside_factor, eps):
     """``[6, C]`` certified bounds of the cells centred at ``pos[C, 3]``, ``quat[C, 4]`` with translation
     half-widths ``hw[C, 3]`` (m) and rotation factors ``kappa[C] = 2 sin(α/2)`` (α the cell's geodesic
     radius): each sample, reference point and hand-skeleton point moved by its own distance from the
     object's origin (module docstring, *per-point motion*)."""
-    terms = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius, in_cap)
-    return _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, in_cap, eps)
+    terms = _terms(shape, rigid, soft, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius, outside_factor)
+    return _bounds(terms, pos, hw, e, bbox_rigid, bbox_all, radius, outside_factor, eps)
 
 
 def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
@@ -587,7 +618,7 @@ def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
     kappa = rotation_factor(np.broadcast_to(np.asarray(alpha, np.float64), (n,)))
     # float32 rounding of κ, e and ρ is covered by the allowance's final subtractions
     scalars = dict(e=f32(geom.sample_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
-                   radius=f32(geom.radius), in_cap=f32(geom.in_cap), eps=f32(geom.rounding))
+                   radius=f32(geom.radius), outside_factor=f32(geom.outside_factor), eps=f32(geom.rounding))
     return hw.astype(f32), kappa.astype(f32), scalars
 
 
@@ -648,7 +679,7 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
             rows = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in rows]
         p, q = jnp.asarray(rows[0].astype(np.float32)), jnp.asarray(rows[1].astype(np.float32))
         if per_cell is None:
-            pending.append(raw_clearance(*arrays, np.float32(geom.in_cap), p, q))
+            pending.append(raw_clearance(*arrays, np.float32(geom.outside_factor), p, q))
         else:
             pending.append(cell_bounds(*arrays, p, q, jnp.asarray(rows[2]), jnp.asarray(rows[3]), **per_cell[2]))
     if not pending:

@@ -97,6 +97,12 @@ class Shape3D:
     def sdf(self, p):
         return self.sdf_xyz(p[..., 0], p[..., 1], p[..., 2])
 
+    def sdf_outside_factor(self) -> float:
+        """A proven ``k >= 1`` with ``dist(p, shape) <= k · sdf(p)`` at every point ``p`` outside the
+        shape: 1 where the SDF is exact outside, ``inf`` for a ``"bound"`` SDF unless the shape proves
+        a finite one (the ellipsoid does)."""
+        return math.inf if self.SDF_KIND == "bound" else 1.0
+
     def boundary_samples(self, spacing: float) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 

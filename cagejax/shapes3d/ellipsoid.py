@@ -33,6 +33,12 @@ class Ellipsoid(Shape3D):
         r = self.radii
         return sdf3d.ellipsoid_bound_xyz(x, y, z, r[0], r[1], r[2])
 
+    def sdf_outside_factor(self):
+        """``max / min`` of the radii: outside, the bound is at least ``min/max`` times the distance
+        (:func:`cagejax.geometry.sdf3d.ellipsoid_bound_xyz`)."""
+        r = self._r()
+        return float(r.max() / r.min())
+
     def boundary_samples(self, spacing):
         """Unit-sphere samples at chord spacing ``spacing / M`` (``M`` the largest radius) mapped by
         ``diag(a, b, c)``: the map stretches distances by at most ``M``, so every surface point is
