@@ -112,7 +112,7 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
         quat = rng.normal(size=(n, 4))
         quat /= np.linalg.norm(quat, axis=1, keepdims=True)
     quat = jnp.asarray(quat, jnp.float32)
-    args = cl.kernel_arrays(geom) + (np.float32(geom.outside_factor), pos, quat)
+    args = cl.kernel_arrays(geom) + (cl.kernel_factor(geom), pos, quat)
     cl.raw_clearance(*args).block_until_ready()
     best, med = check2d._best_and_median(lambda: cl.raw_clearance(*args).block_until_ready(), reps)
     total, whiles = check2d.jaxpr_flops(jax.make_jaxpr(cl.raw_clearance)(*args).jaxpr)

@@ -1,13 +1,14 @@
 name: fig10_cuboid_finger_hand
 description: >
-  A cuboid 40 x 40 x 30 mm on the palm of the three-finger hand with wide fingers (links 45, 45 and 35
-  mm long, 30 mm wide along the joint axis and 20 mm deep, foam cylinders 16 mm in radius, bases on a 40
-  mm circle), 1.5 mm above it. Its vertical edges lie 28.3 mm from the axis, inside the first links'
-  faces (30 mm), and the wide links leave gaps of only 39 mm between them, narrower than the box, so it
-  cannot slide out; the second links lean over its top edges (theta1 = 0.9 rad) and the last links point
-  down onto its top (theta2 = 2.0 rad), their foam pressed 1.4 mm into it. The sweep runs from upright
-  first and second links (theta1 = 0) through this grasp to fingers pressing into the box
-  (interference).
+  A cuboid 40 x 40 x 30 mm on the palm of the three-finger hand with wide fingers (links 43, 45 and 35
+  mm long, 65 mm wide along the joint axis and 20 mm deep, foam cylinders 20 mm in radius, bases on a
+  40 mm circle), 1.5 mm above it. The first links' inner faces are 30 mm from the axis (its corners
+  reach 28.3 mm), and the gaps between them narrow to 19 mm, less than the box's thinnest side (30 mm),
+  so it cannot leave sideways in any orientation; the second links lie flat over its top (theta1 = 90 degrees), 1.5 mm above it, and
+  their foam is pressed 8.5 mm into it; the tip links point up out of the way (theta2 = -1.2 rad). It
+  can turn freely about the vertical, shift and tilt a little, and squeezes the foam wherever it goes.
+  The sweep runs from second links raised over the box through this grasp to links pressing into it
+  (interference), and from tip links pointing up to tip links bent down into the box.
 expect: grasp
 object:
   shape: cuboid
@@ -17,11 +18,17 @@ hand:
   type: finger_hand
   params:
     fingers: 3
-    theta1: 0.9
-    theta2: 2.0
-    link_width: 0.03
+    theta1: 1.5708
+    theta2: -1.2
+    link_lengths: [0.043, 0.045, 0.035]
+    link_width: 0.065
+    soft_radius: 0.02
 grid:
   resolution: [64, 64, 64]
+  # the certified grasp takes 65-75 s on the 2-core machine (a cage over translations x SO(3), the box
+  # free to turn about the vertical): the cap is raised so that `cagejax check` decides it
+  max_seconds: 120
 sweep:
-  theta1: {start: 0.0, stop: 1.8, num: 19}
-  theta2: {start: 0.8, stop: 2.4, num: 17}
+  # 67.5-112.5 degrees in steps of 11.25 (90 among them) x tip links from 86 degrees back to 17 forward
+  theta1: {start: 1.1780972, stop: 1.9634954, num: 5}
+  theta2: {start: -1.5, stop: 0.3, num: 7}

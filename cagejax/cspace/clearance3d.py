@@ -433,9 +433,17 @@ def _hand_skeleton_terms(shape, rows, rot, pos, kappa, radius, outside_factor):
 
 
 def _outside_scaled(v, k):
-    """``v`` where negative, else ``k·v`` (``inf`` when ``k`` is): an upper bound of the distance
-    outside from an SDF value ``v`` that understates it by at most the factor ``k``."""
-    return jnp.where(v < 0, v, jnp.where(k < jnp.inf, v * k, jnp.inf))
+    """``v`` where negative, else ``k·v``: an upper bound of the distance outside from an SDF value
+    ``v`` that understates it by at most the factor ``k >= 1`` (finite: an unknown factor is passed as
+    the largest float32, which turns every positive value into ``inf``; :func:`kernel_factor`). One
+    product and one max in the kernel's innermost loop."""
+    return jnp.maximum(v, v * k)
+
+
+def kernel_factor(geom) -> np.float32:
+    """``geom.outside_factor`` as the kernels take it: float32, ``inf`` as the largest finite float32
+    (``0 · inf`` would be NaN at a point on the surface; ``0 · max`` is 0, the exact distance there)."""
+    return np.float32(min(geom.outside_factor, float(np.finfo(np.float32).max)))
 
 
 def _terms(shape, rigid: Parts3D, soft: Parts3D, samples, hand_rigid, hand_soft, pos, quat, kappa, e, radius,
@@ -618,7 +626,7 @@ def _cell_args(geom: Geometry3D, half_widths, alpha, n: int):
     kappa = rotation_factor(np.broadcast_to(np.asarray(alpha, np.float64), (n,)))
     # float32 rounding of κ, e and ρ is covered by the allowance's final subtractions
     scalars = dict(e=f32(geom.sample_error), bbox_rigid=geom.bbox_rigid.astype(f32), bbox_all=geom.bbox_all.astype(f32),
-                   radius=f32(geom.radius), outside_factor=f32(geom.outside_factor), eps=f32(geom.rounding))
+                   radius=f32(geom.radius), outside_factor=kernel_factor(geom), eps=f32(geom.rounding))
     return hw.astype(f32), kappa.astype(f32), scalars
 
 
@@ -679,7 +687,7 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
             rows = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in rows]
         p, q = jnp.asarray(rows[0].astype(np.float32)), jnp.asarray(rows[1].astype(np.float32))
         if per_cell is None:
-            pending.append(raw_clearance(*arrays, np.float32(geom.outside_factor), p, q))
+            pending.append(raw_clearance(*arrays, kernel_factor(geom), p, q))
         else:
             pending.append(cell_bounds(*arrays, p, q, jnp.asarray(rows[2]), jnp.asarray(rows[3]), **per_cell[2]))
     if not pending:
