@@ -956,7 +956,11 @@ def check3d(scene: Scene3D) -> CageResult3D:
     if not math.isfinite(esc):
         esc = hi_esc if math.isfinite(hi_esc) else None
     cap = depth = None
-    k_nom = g.reached(kov & (b[:, NOMINAL_R] >= 0), sd)
+    # the nominal cage: q_obj's cells (free at q_obj itself, whatever their centre's value: a coarse
+    # cell's centre can sit in a thin part) and the cells joined to them with a free centre
+    nominal_free = kov & (b[:, NOMINAL_R] >= 0)
+    nominal_free[sd] = True
+    k_nom = g.reached(nominal_free, sd)
     if k_nom.any() and not (k_nom & far).any():
         cells = g.ids[k_nom]
         lv, ix = t.level[cells], t.index[cells]
