@@ -123,7 +123,10 @@ class GridSpec3D:
     the refinement (both caps give ``unknown`` with the reason). ``wall_zone``: None (off), or how
     far beyond the nominal cage, in root cell widths, the wall around a cage is refined first (grown
     by ``ZONE_GROWTH`` at every stalled round; :func:`_wall_zone`, docs/engine3d.md "The wall's
-    zone"); with rotation cells only (a sphere's check keeps the 2D engine's order)."""
+    zone"); with rotation cells only (a sphere's check keeps the 2D engine's order).
+    ``hand_spacing``: the spacing of the points on the hand's rods, balls and tori as a fraction of
+    the sample spacing (None: ``clearance3d.HAND_SPACING``, 1/4; coarser rows cost less per cell and
+    are refined with the samples; docs/engine3d.md "Seen from the object")."""
     resolution: tuple[int, int, int] = (64, 64, 64)
     coarse_levels: int = 2
     max_refinements: int = 2
@@ -137,6 +140,7 @@ class GridSpec3D:
     sample_spacing: float | None = None
     spacing_steps: int = 6
     wall_zone: float | None = None
+    hand_spacing: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -614,7 +618,8 @@ class _Engine(_EdgesAndRefinement):
             h = self.h0 / (1 << step)
             self.geoms[step] = _cl3.geometry(self.shape, self.rigid, self.soft, h if not self.skeleton_only else
                                              max(self.h0, self.space.radius), translation_box=self.box,
-                                             use_hand_skeleton=self.shape.skeleton() is None)
+                                             use_hand_skeleton=self.shape.skeleton() is None,
+                                             hand_spacing=self.spec.hand_spacing or _cl3.HAND_SPACING)
         return self.geoms[step]
 
     def sample_error(self, steps: np.ndarray) -> np.ndarray:

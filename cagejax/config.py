@@ -20,7 +20,7 @@ dimension decides which ``primitives`` family is meant) and 3D poses and grid::
     hand:   {type: primitives, params: {rigid: [...], soft: [...]}, pose: {pos: [...], quat: [...]}}
     grid:   {resolution: [nx, ny, nz], coarse_levels: 2, max_refinements: 2, tolerance: 1e-4,
              max_cells: 4000000, max_seconds: 60, rotation_base: null, rotation_levels: null,
-             sample_spacing: null, wall_zone: null}
+             sample_spacing: null, wall_zone: null, hand_spacing: null}
 
 (``quat`` optional, unit within 1e-3 and then normalised.) A 3D ``sweep`` takes the hand's scalar
 parameters (``width`` of a ``u_gripper``; ``theta1``, ``theta2`` of a ``finger_hand``, in rad) and the
@@ -336,7 +336,7 @@ def scene_from_dict(data: dict, source: str = "<config>", name: str | None = Non
 
 _TOP_3D = {"name", "description", "expect", "object", "hand", "grid", "sweep", "verify", "candidates"}
 _GRID_3D = {"resolution", "coarse_levels", "max_refinements", "tolerance", "max_cells", "max_seconds",
-            "rotation_base", "rotation_levels", "sample_spacing", "wall_zone"}
+            "rotation_base", "rotation_levels", "sample_spacing", "wall_zone", "hand_spacing"}
 QUAT_UNIT_TOLERANCE = 1e-3    # |‖q‖ − 1| accepted (then normalised): four-digit quaternions pass, typos do not
 
 
@@ -390,6 +390,11 @@ def _grid_3d(source, g: dict):
     if g.get("wall_zone") is not None:
         out["wall_zone"] = _positive(source, "grid.wall_zone", g["wall_zone"],
                                      "must be null (no zone) or a positive, finite number of root cell widths")
+    if g.get("hand_spacing") is not None:
+        allowed = "must be null (1/4) or a fraction of the sample spacing in (0, 1]"
+        out["hand_spacing"] = _positive(source, "grid.hand_spacing", g["hand_spacing"], allowed)
+        if out["hand_spacing"] > 1:
+            raise ConfigError(source, "grid.hand_spacing", g["hand_spacing"], allowed)
     return GridSpec3D(resolution=tuple(res), coarse_levels=levels,
                       max_refinements=_int(source, "grid.max_refinements",
                                            g.get("max_refinements", d.max_refinements), 0),

@@ -26,5 +26,10 @@ hand:
     side_offset: 0.0305
 grid:
   resolution: [64, 64, 64]
+  # the wall around the cage looked for near the cage first, and the rods' points at half the sample
+  # spacing instead of a quarter (cheaper cells): `grasp` in 34-40 s instead of about 125 s
+  # (measured one by one; docs/engine3d.md "The wall's zone", bench/README.md)
+  wall_zone: 0.3
+  hand_spacing: 0.5
 sweep:
   width: {start: 0.056, stop: 0.096, num: 21}

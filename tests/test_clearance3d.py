@@ -723,3 +723,29 @@ def test_thin_parts_become_surface_rows_deep_and_sound():
             bad += int(np.sum(overlap & (b[0] > 1e-9))) + int(np.sum(apart & ((b[0] > d + 1e-9) | (b[2] < d - eps - 1e-9))))
             checked += int(np.sum(apart)) + int(np.sum(overlap))
         assert checked > 300 and bad == 0
+
+
+def test_hand_spacing_sets_the_rods_points_and_their_error():
+    """The hand-skeleton spacing (``grid.hand_spacing``) sets how many points a rod gets and the error
+    they carry; the bounds stay sound at a coarse spacing (the rows' error follows it)."""
+    rng = np.random.default_rng(12)
+    shape = Cuboid.build([0.04, 0.025, 0.015])
+    rigid = Parts3D.make(cylinders=[[0.0, -0.03, -0.02, 0.0, -0.03, 0.02, 0.004]])
+    box = [[-0.15] * 3, [0.15] * 3]
+    fine, coarse = (c3.geometry(shape, rigid, Parts3D.make(), 0.004, translation_box=box, use_hand_skeleton=True,
+                                hand_spacing=f) for f in (0.25, 1.0))
+    assert coarse.hand_error == pytest.approx(4 * fine.hand_error)
+    counts = [len(c3.hand_rows(rigid, f * 0.004)[0]) for f in (0.25, 1.0)]
+    assert counts[1] < counts[0] / 3, counts
+    half = np.asarray(shape.half_size, np.float64)
+    pts = _part_points(rigid, 5e-4)
+    bad = checked = 0
+    for cp, cq, hw, alpha in random_cells(rng, 30, 0.03, 0.003, 0.5):
+        b = c3.evaluate(coarse, cp[None], cq[None], cells=(hw, alpha))[:, 0]
+        t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
+        local = np.einsum("nji,nkj->nki", quat_matrix(q), pts[0][None] - t[:, None])
+        d = np.min(box_sdf(local, half) - pts[1], 1)
+        apart, overlap = d - 5e-4 > 0, d < 0
+        bad += int(np.sum(overlap & (b[0] > 1e-9))) + int(np.sum(apart & ((b[0] > d + 1e-9) | (b[2] < d - 5e-4 - 1e-9))))
+        checked += int(np.sum(apart)) + int(np.sum(overlap))
+    assert checked > 300 and bad == 0

@@ -54,7 +54,8 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
 FAST_CHECK = {"fig15_sphere_u_gripper", "fig13_dumbbell_u_gripper", "fig11_solid_cylinder_finger_hand"}
 BENCH_DECIDED = {"fig14_solid_cylinder_u_gripper", "fig11_dumbbell_finger_hand", "fig11_hollow_cylinder_finger_hand",
                  "fig9_torus_finger_hand", "fig15_torus_u_gripper", "fig15_hollow_cylinder_u_gripper",
-                 "fig15_cuboid_u_gripper", "fig11_ellipsoid_finger_hand", "fig10_cuboid_finger_hand"}
+                 "fig15_cuboid_u_gripper", "fig11_ellipsoid_finger_hand", "fig10_cuboid_finger_hand",
+                 "fig15_cup_u_gripper"}
 TEST_CAP_S = 300.0
 
 POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): covering error 0.75 mm
@@ -118,12 +119,12 @@ def test_certified_check_gives_the_documented_verdict(path):
 def test_3d_grid_keys_reach_the_engine_and_bad_values_are_refused():
     from cagejax.config import ConfigError, apply_overrides, scene_from_dict
     path = os.path.join(ROOT, "configs", "fig13_dumbbell_u_gripper.yaml")
-    data = apply_overrides(_raw(path), ["grid.rotation_base=3", "grid.rotation_levels=2", "grid.sample_spacing=4e-3"],
-                           path)
+    data = apply_overrides(_raw(path), ["grid.rotation_base=3", "grid.rotation_levels=2", "grid.sample_spacing=4e-3",
+                                        "grid.hand_spacing=0.5"], path)
     grid = scene_from_dict(data, path).grid
-    assert (grid.rotation_base, grid.rotation_levels, grid.sample_spacing) == (3, 2, 0.004)
+    assert (grid.rotation_base, grid.rotation_levels, grid.sample_spacing, grid.hand_spacing) == (3, 2, 0.004, 0.5)
     for key, bad in (("rotation_base", 0), ("rotation_levels", -1), ("rotation_levels", 1.5),
-                     ("sample_spacing", 0), ("sample_spacing", "wide")):
+                     ("sample_spacing", 0), ("sample_spacing", "wide"), ("hand_spacing", 0), ("hand_spacing", 1.5)):
         with pytest.raises(ConfigError, match=f"grid.{key}"):
             scene_from_dict(apply_overrides(_raw(path), [f"grid.{key}={bad}"], path), path)
 

@@ -535,12 +535,14 @@ def _width_lower_bound(shape) -> float:
 
 
 def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_box=None,
-             use_skeleton: bool | None = None, use_hand_skeleton: bool = False) -> Geometry3D:
+             use_skeleton: bool | None = None, use_hand_skeleton: bool = False,
+             hand_spacing: float = HAND_SPACING) -> Geometry3D:
     """Prepare the clearance of ``shape`` against one hand's ``rigid`` and ``soft`` parts with sample
     spacing ``spacing`` (m; covering error ``spacing / 2``): the skeleton's points when the shape has a
     skeleton (unless ``use_skeleton`` is False), else its boundary samples. ``use_hand_skeleton``: the
-    hand's spheres, capsules, tori and rods are seen through their own skeleton at ``HAND_SPACING`` ×
-    the spacing, and (for boundary samples) its boxes and wide cylinders through points of their
+    hand's spheres, capsules, tori and rods are seen through their own skeleton at ``hand_spacing`` ×
+    the spacing (default :data:`HAND_SPACING`; any positive value is sound, the rows' covering error
+    follows it), and (for boundary samples) its boxes and wide cylinders through points of their
     surface where that is cheaper (:func:`hand_rows`, module docstring); the samples only meet the
     other parts.
     ``translation_box`` (``[2, 3]``, hand frame, m): where the poses will lie, for the rounding
@@ -564,7 +566,7 @@ def geometry(shape, rigid: Parts3D, soft: Parts3D, spacing: float, translation_b
         # they need fewer points than the object's surface (skeleton objects keep their samples)
         diameter = 0.0 if skel is not None else _diameter_lower_bound(samples[:, :3])
         width = 0.0 if skel is not None else _width_lower_bound(shape)
-        args = (HAND_SPACING * spacing, err if skel is None else 0.0, diameter, len(samples), width)
+        args = (hand_spacing * spacing, err if skel is None else 0.0, diameter, len(samples), width)
         rows_r, err_r, sampled_r = hand_rows(rigid, *args)
         rows_s, err_s, sampled_s = hand_rows(soft, *args)
         hand_err = max(err_r, err_s)
