@@ -25,8 +25,11 @@ hand:
     soft_radius: 0.02
 grid:
   resolution: [64, 64, 64]
-  # the certified grasp takes 65-75 s on the 2-core machine (a cage over translations x SO(3), the box
-  # free to turn about the vertical): the cap is raised so that `cagejax check` decides it
+  # the rods' points (the foam cylinders' axes) as far apart as the samples instead of a quarter of
+  # that: cheaper cells. The certified grasp takes 49-56 s on the 2-core machine (58-65 s without);
+  # the cap is raised so that a slower machine still decides it (a cage over translations x SO(3),
+  # the box free to turn about the vertical)
+  hand_spacing: 1.0
   max_seconds: 120
 sweep:
   # 67.5-112.5 degrees in steps of 11.25 (90 among them) x tip links from 86 degrees back to 17 forward
