@@ -125,7 +125,7 @@ class GridSpec3D:
     by ``ZONE_GROWTH`` at every stalled round; :func:`_wall_zone`, docs/engine3d.md "The wall's
     zone"); with rotation cells only (a sphere's check keeps the 2D engine's order).
     ``hand_spacing``: the spacing of the points on the hand's rods, balls and tori as a fraction of
-    the sample spacing (None: ``clearance3d.HAND_SPACING``, 1/4; coarser rows cost less per cell and
+    the sample spacing (default ``clearance3d.HAND_SPACING``, 1/4; coarser rows cost less per cell and
     are refined with the samples; docs/engine3d.md "Seen from the object")."""
     resolution: tuple[int, int, int] = (64, 64, 64)
     coarse_levels: int = 2
@@ -140,7 +140,7 @@ class GridSpec3D:
     sample_spacing: float | None = None
     spacing_steps: int = 6
     wall_zone: float | None = None
-    hand_spacing: float | None = None
+    hand_spacing: float = _cl3.HAND_SPACING
 
 
 @dataclasses.dataclass(frozen=True)
@@ -619,7 +619,7 @@ class _Engine(_EdgesAndRefinement):
             self.geoms[step] = _cl3.geometry(self.shape, self.rigid, self.soft, h if not self.skeleton_only else
                                              max(self.h0, self.space.radius), translation_box=self.box,
                                              use_hand_skeleton=self.shape.skeleton() is None,
-                                             hand_spacing=self.spec.hand_spacing or _cl3.HAND_SPACING)
+                                             hand_spacing=self.spec.hand_spacing)
         return self.geoms[step]
 
     def sample_error(self, steps: np.ndarray) -> np.ndarray:
@@ -794,19 +794,27 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
     return [deep, wall, both, tube, tube | near]
 
 
+def _nominal_cage(g: _Graph, kov, b, seeds) -> np.ndarray:
+    """Local mask of the *nominal cage*: the cells of ``q_obj`` (``seeds``; free at ``q_obj`` itself,
+    whatever their centre's value: a coarse cell's centre can sit in a thin part) and the cells of
+    ``K⁺`` joined to them through cells with a non-negative nominal clearance."""
+    free = kov & (b[:, NOMINAL_R] >= 0)
+    free[seeds] = True
+    return g.reached(free, seeds)
+
+
 def _wall_zone(g: _Graph, kov, b, seeds, far, tree: _Tree, space: PoseSpace3D, scale: float) -> np.ndarray | None:
     """Local mask of the *zone* where the wall around a cage is looked for first (:func:`_focus`): the
     cells whose translation box comes within ``scale`` root cell widths (the widest axis's, m) of the
-    bounding box of the *nominal cage*, i.e. of the cells of ``q_obj`` and those joined to them through
-    cells of ``K⁺`` with a non-negative nominal clearance. None where that cage reaches the distant set.
+    bounding box of the *nominal cage* (:func:`_nominal_cage`). None where that cage reaches the
+    distant set.
 
     Why: a leaking ``K⁺`` is flooded far out (on the cup in the U gripper most of its cells lay 20-80
     mm from ``q_obj``, where the thin walls and rods leave coarse cells undecided), and the *near* cells
     and leak paths ran through all of it; a closed wall of blocked cells needs only the C-obstacle just
     around the cage. The order of refinement is all it changes: every verdict stays certified, and the
     lists after the wall's still hold the rest."""
-    k_nom = g.reached(kov & (b[:, NOMINAL_R] >= 0), seeds)
-    k_nom[seeds] = True
+    k_nom = _nominal_cage(g, kov, b, seeds)
     if (k_nom & far).any():
         return None
     margin = scale * float(np.max(space.root_width))
@@ -961,11 +969,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
     if not math.isfinite(esc):
         esc = hi_esc if math.isfinite(hi_esc) else None
     cap = depth = None
-    # the nominal cage: q_obj's cells (free at q_obj itself, whatever their centre's value: a coarse
-    # cell's centre can sit in a thin part) and the cells joined to them with a free centre
-    nominal_free = kov & (b[:, NOMINAL_R] >= 0)
-    nominal_free[sd] = True
-    k_nom = g.reached(nominal_free, sd)
+    k_nom = _nominal_cage(g, kov, b, sd)
     if k_nom.any() and not (k_nom & far).any():
         cells = g.ids[k_nom]
         lv, ix = t.level[cells], t.index[cells]
