@@ -45,17 +45,13 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
 
 # Configs whose full certified check is run here: the sphere (a fraction of a second), the dumbbell in
 # the U gripper (7 s warm, 11-16 s in a fresh process) and the solid cylinder in the finger hand (9 s fresh;
-# its palm is seen through points of its surface, a thin part). Others measured (bench/check3d.py,
+# its palm is seen through points of its surface, a thin part). The others are measured (bench/check3d.py,
 # bench/README.md) to give a certain verdict at the config's own cap and resolution (5-58 s each in a fresh
-# process within the 60 s cap; the finger hand's cuboid 49-56 s, its config's cap 120 s) are left to the
-# benchmark to keep the suite's time (BENCH_DECIDED); the rest were still `unknown` at the cap on the
-# development machine. The cap is raised here so that a slow or cold machine (compilation counts against
-# it) still reaches the verdict.
+# process within the 60 s cap; the finger hand's cuboid 49-56 s, its config's cap 120 s) and are left to
+# the benchmark to keep the suite's time (BENCH_DECIDED). The cap is raised here so that a slow or cold
+# machine (compilation counts against it) still reaches the verdict.
 FAST_CHECK = {"fig15_sphere_u_gripper", "fig13_dumbbell_u_gripper", "fig11_solid_cylinder_finger_hand"}
-BENCH_DECIDED = {"fig14_solid_cylinder_u_gripper", "fig11_dumbbell_finger_hand", "fig11_hollow_cylinder_finger_hand",
-                 "fig9_torus_finger_hand", "fig15_torus_u_gripper", "fig15_hollow_cylinder_u_gripper",
-                 "fig15_cuboid_u_gripper", "fig11_ellipsoid_finger_hand", "fig10_cuboid_finger_hand",
-                 "fig15_cup_u_gripper"}
+BENCH_DECIDED = set(PAPER_3D) - FAST_CHECK
 TEST_CAP_S = 300.0
 
 POINT_SPACING = 0.0015       # boundary-sample spacing of the point check (m): covering error 0.75 mm
@@ -105,8 +101,7 @@ def test_certified_check_gives_the_documented_verdict(path):
     if _name(path) in BENCH_DECIDED:
         pytest.skip("decided at its config's cap in 5-58 s in a fresh process (bench/README.md): bench/check3d.py runs it")
     if _name(path) not in FAST_CHECK:
-        pytest.skip("its certified check was still unknown at the 60 s cap (bench/README.md, check3d.py); "
-                    "bench/check3d.py runs it")
+        pytest.skip("a map's config: its points are checked by its sweep (notebook 02, executed by tests/test_notebooks.py)")
     scene = load_scene(path)
     scene = scene.replace(grid=dataclasses.replace(scene.grid, max_seconds=TEST_CAP_S))
     res = cagejax.check(scene)
