@@ -736,7 +736,8 @@ class _Engine(_EdgesAndRefinement):
         return flood_from(self, seeds, deadline)
 
 
-def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: float | None = None, zone=None) -> list:
+def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: float | None = None, zone=None,
+           lower_tau: float | None = None) -> list:
     """Where refining helps first while ``K⁺`` leaks out with rotation cells, likelier first (local
     masks; translations only use the 2D engine's focus). Two paths from
     ``q_obj`` to the distant set (fewest hops): the *escape* path through the cells whose nominal
@@ -745,7 +746,10 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
     over-approximation still has: cutting it lowers the certified upper bound of the escape
     clearance, which proves a cage once negative; up to ``LEAK_PATHS`` of them, each avoiding the
     previous ones' cells, as a symmetric hand leaks in many equal places). When the nominal
-    bottleneck is positive the escape path comes first; otherwise the *wall* (docs/engine3d.md): the
+    bottleneck is positive the escape path comes first, together with the *witness* path through
+    the cells whose lower bound is at least the lower bottleneck ``lower_tau`` (the best certified
+    chain so far: raising its worst cells above zero proves the escape; the fewest-hop escape path
+    alone wanders from one coarse corridor to the next); otherwise the *wall* (docs/engine3d.md): the
     cells with a negative nominal clearance on the leak paths and among the *near* cells (those of
     ``K⁺`` no farther from ``q_obj`` in hops than its nearest distant cell), those on the leak paths
     and the deep ones (nominal below −1/8 of the cell's interval width) first: a closed wall of
@@ -760,7 +764,7 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
     nominal clearance below it. A wall refined deepest first can leave the coarse cells of a wide
     leak for many rounds (fig. 15's cup: ``U`` stayed at 17.6 mm for three rounds); only cells of
     the channel can bring ``U`` below ``U/2``, the coarse ones first. ``upper_tau``: ``U`` where the
-    caller has it (the upper bottleneck of ``b``), not computed again."""
+    caller has it (the upper bottleneck of ``b``), not computed again; ``lower_tau`` likewise."""
     def along(value, paths=1, tau=None):
         tau = g.bottleneck(kov, value, seeds, far) if tau is None else tau
         mask = np.zeros(g.m, bool)
@@ -778,8 +782,9 @@ def _focus(g: _Graph, kov, b, seeds, far, stalled: bool = False, upper_tau: floa
     tube[g.a[both[g.b]]] = True
     hops = g.hops(kov, seeds)
     near = hops <= np.min(hops[far & kov], initial=np.inf)
-    if tau > 0:
-        return [escape, both, tube, tube | near]
+    if tau > 0:                               # and the witness path: the best certified chain so far
+        _, witness = along(b[:, LOWER_R], tau=lower_tau)
+        return [escape | witness, both | witness, tube, tube | near]
     # the nominal field says caged: the whole wall around the cage is needed, not a few paths through it
     if zone is not None:
         near &= zone
@@ -949,7 +954,7 @@ def check3d(scene: Scene3D) -> CageResult3D:
                 if zone_scale is not None:
                     zone_scale *= ZONE_GROWTH if stalled else 1.0
                     zone = _wall_zone(g, kov, b, sd, far, t, sp, zone_scale)
-                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled, hi_esc, zone)] + [g.ids[cand]]
+                choice_ids = [g.ids[cand & m] for m in _focus(g, kov, b, sd, far, stalled, hi_esc, zone, lo_esc)] + [g.ids[cand]]
             else:                            # translations only: the 2D engine's focus
                 first, second = _local_focus(g, kov, b, sd, far)
                 choice_ids = [g.ids[cand & first], g.ids[cand & (first | second)], g.ids[cand]]
