@@ -215,6 +215,19 @@ _ROLE_LABELS = {"candidate": "most robust grasps (1 = best)", "refined": "refine
                 "negative_control": "negative controls"}
 
 
+def _half_step(x: np.ndarray, scale: float) -> float:
+    """Half the smallest step of a drawn axis: each point is drawn as a cell this wide on either side,
+    so a regular axis is tiled and the gaps of an irregular one (``theta1: [0.0, 1.4, 1.55, 1.7]``)
+    stay blank: nothing was computed there. A single point: a thousandth of its unit."""
+    steps = np.diff(np.sort(x))
+    return 0.5 * float(steps.min()) if len(steps) else 1e-3 * scale
+
+
+def _regular(x: np.ndarray) -> bool:
+    steps = np.diff(np.sort(x))
+    return len(steps) < 2 or steps.max() <= 1.01 * steps.min()
+
+
 def _mark_rows(ax, rows, dims, scales, y_of=None):
     """Markers of candidates.csv rows (``role`` candidate / refined / negative_control) at their
     sweep values; candidates numbered by rank. 1-D (``y_of(row)`` gives the height): on the curve."""
@@ -240,8 +253,10 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     One swept parameter: verdict bands along the axis with the escape clearance and the deformation
     depth as curves (mm). Two (e.g. ``width`` × ``pad_thickness``, or a finger hand's ``theta1`` ×
     ``theta2``): a verdict map with contours of the escape clearance (mm) over the points whose verdict
-    is certain (``unknown`` points and points not computed are left out). More than two: the first
-    two, at the middle of the others. ``rows`` (:func:`cagejax.candidates.pick`): the most robust
+    is certain (``unknown`` points and points not computed are left out). Each point is drawn as a
+    cell of the axis's smallest step: on an irregular axis the gaps between points stay blank, and
+    the escape clearance is written at each certain point instead of contoured (a contour would
+    interpolate across the gaps). More than two: the first two, at the middle of the others. ``rows`` (:func:`cagejax.candidates.pick`): the most robust
     candidates (stars, numbered by rank) and the negative controls (crosses) are marked."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
@@ -261,11 +276,10 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     if len(dims) == 1:
         x, xlabel, sx = axis_values(v, dims[0])
         codes = v["verdict"].values.astype(int)
-        edges = np.concatenate([[x[0]], 0.5 * (x[1:] + x[:-1]), [x[-1]]]) if len(x) > 1 else \
-            np.array([x[0] - 1e-3 * sx, x[0] + 1e-3 * sx])
+        h = _half_step(x, sx)
         for i, code in enumerate(codes):
             if code >= 0:               # a point not computed yet stays blank
-                ax.axvspan(edges[i], edges[i + 1], color=VERDICT_COLOURS[VERDICTS[code]], alpha=0.8, lw=0)
+                ax.axvspan(x[i] - h, x[i] + h, color=VERDICT_COLOURS[VERDICTS[code]], alpha=0.8, lw=0)
         ax.plot(x, 1e3 * v["escape_clearance"].values, "k.-", label="escape clearance (mm)")
         ax.plot(x, 1e3 * v["deformation_depth"].values, ".-", color=SOFT, label="deformation depth (mm)")
         ax.axhline(0, color="0.3", lw=0.5)
@@ -276,16 +290,28 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     else:
         (x, xlabel, sx), (y, ylabel, sy) = axis_values(v, dims[0]), axis_values(v, dims[1])
         codes = np.ma.masked_less(v["verdict"].values.astype(int).T, 0)
-        ax.pcolormesh(x, y, codes, cmap=cmap, vmin=-0.5, vmax=len(VERDICTS) - 0.5, shading="nearest")
+        # cells of the smallest step around each point, masked gaps between them (_half_step)
+        hx, hy = _half_step(x, sx), _half_step(y, sy)
+        xe, ye = np.ravel(np.stack([x - hx, x + hx], 1)), np.ravel(np.stack([y - hy, y + hy], 1))
+        cells = np.ma.masked_all((2 * len(y) - 1, 2 * len(x) - 1), int)
+        cells[::2, ::2] = codes
+        ax.pcolormesh(xe, ye, cells, cmap=cmap, vmin=-0.5, vmax=len(VERDICTS) - 0.5, shading="flat")
         # contours only over the points with a certain verdict: at an unknown point a condition is open
         # (its escape clearance can be a nominal value whose certified interval straddles 0), and a
         # point not computed has none
         certain = (codes.filled(-1) >= 0) & (codes.filled(-1) != VERDICTS.index("unknown"))
         esc = np.where(certain, 1e3 * v["escape_clearance"].values.T, np.nan)
-        if np.isfinite(esc).sum() > 3 and len(x) > 1 and len(y) > 1:
+        from matplotlib.lines import Line2D
+        if not (_regular(x) and _regular(y)):          # written at the points, not interpolated across gaps
+            for j, i in zip(*np.nonzero(np.isfinite(esc))):
+                ax.annotate(f"{esc[j, i]:.1f}", (x[i], y[j]), xytext=(0, -8), textcoords="offset points",
+                            ha="center", va="top", fontsize=7)
+            if np.isfinite(esc).any():
+                handles.append(Line2D([], [], ls="none", marker="$1.2$", color="k", ms=12,
+                                      label="escape clearance (mm) at each point"))
+        elif np.isfinite(esc).sum() > 3 and len(x) > 1 and len(y) > 1:
             cs = ax.contour(x, y, np.ma.masked_invalid(esc), colors="k", linewidths=0.7)
             ax.clabel(cs, fontsize=7, fmt=lambda v: f"{v:.2g} mm")    # 2 significant digits: cages of µm read too
-            from matplotlib.lines import Line2D
             handles.append(Line2D([], [], color="k", lw=0.7, label="escape clearance (mm)"))
         handles += _mark_rows(ax, rows, dims, (sx, sy))
         ax.set_xlabel(xlabel)

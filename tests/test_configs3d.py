@@ -135,3 +135,25 @@ def test_yaml_exponent_strings_are_numbers():
         assert (grid.tolerance, grid.max_seconds) == (2e-4, 30.0)
         if extra:
             assert grid.sample_spacing == 4e-3
+
+
+def test_dumbbell_map_with_straight_fingers_escapes_through_free_poses():
+    """The dumbbell map's row theta1 = 0 (fingers straight up) is a certain ``not_caged``, the map's
+    negative control for physics. Its witness is a chain of poses from ``q_obj`` up out of the hand, each
+    free of the rigid parts, seen without the engine: the dumbbell's boundary samples 0.5 mm apart lie
+    outside every rigid part by the parts' exact SDFs."""
+    from cagejax.poses.se3 import quat_to_matrix
+    path = os.path.join(ROOT, "configs", "fig11_dumbbell_finger_hand_map.yaml")
+    scene = load_scene(path, ["hand.params.theta1=0.0", f"grid.max_seconds={TEST_CAP_S}"])
+    res = cagejax.check(scene)
+    assert res.verdict == "not_caged" and res.caged is False and res.interference is False, res.to_json()
+    assert res.escape_clearance_bounds[0] > 0
+    w = np.asarray(res.witness)
+    pose = np.asarray(scene.pose)
+    assert w.shape[1] == 7 and np.linalg.norm(w[0, :3] - pose[:3]) < 0.01
+    assert w[-1, 2] - pose[2] > 0.05                          # out upwards, past the 70 mm fingers' reach
+    pts = np.asarray(scene.shape.boundary_samples(0.0005))
+    rigid = scene.hand.rigid_parts()
+    for p in w:
+        placed = pts @ np.asarray(quat_to_matrix(p[3:])).T + p[:3]
+        assert float(np.min(np.asarray(rigid.sdf(placed)))) > 0, p

@@ -140,3 +140,28 @@ def test_filmstrip_refuses_a_3d_scene_before_simulating(monkeypatch):
     scene = _scene("configs/fig15_sphere_u_gripper.yaml")
     with pytest.raises(ValueError, match="3D"):
         plots.filmstrip(scene, VerifySpec(), "drop", 0)
+
+
+def test_verdict_map_leaves_the_gaps_of_an_irregular_axis_blank():
+    """On an irregular axis (theta1 at 0, 80, 89 and 97 degrees) each point is a cell of the smallest
+    step and the stretch between 0 and 80 degrees stays blank (nothing was computed there); the escape
+    clearance is written at each certain point instead of contoured across the gap."""
+    import xarray as xr
+    from cagejax import plot
+    from cagejax.caging import VERDICTS
+    t1, t2 = np.array([0.0, 1.4, 1.55, 1.7]), np.array([-0.3, 0.0, 0.3])
+    ver = np.repeat([[VERDICTS.index(k)] for k in ("not_caged", "cage_only", "grasp", "interference")], 3, 1)
+    esc = np.repeat([[0.0012], [-1e-6], [-2e-6], [np.nan]], 3, 1)
+    ds = xr.Dataset({"verdict": (("theta1", "theta2"), ver), "escape_clearance": (("theta1", "theta2"), esc),
+                     "deformation_depth": (("theta1", "theta2"), esc)}, coords={"theta1": t1, "theta2": t2})
+    ds["theta1"].attrs["units"] = ds["theta2"].attrs["units"] = "rad"
+    ax = plot.sweep_map(ds)
+    mesh = next(c for c in ax.collections if type(c).__name__ == "QuadMesh")
+    cells = mesh.get_array()
+    assert cells.shape == (5, 7)                           # 3 x 4 points with masked gaps between them
+    assert np.ma.getmaskarray(cells)[:, 1].all() and not np.ma.getmaskarray(cells)[::2, ::2].any()
+    half = 0.5 * np.degrees(0.15)                          # half the smallest step, 4.3 degrees
+    assert ax.get_xlim() == pytest.approx((-half, np.degrees(1.7) + half))
+    assert not [c for c in ax.collections if type(c).__name__ in ("QuadContourSet", "ContourSet")]
+    labels = sorted(t.get_text() for t in ax.texts)
+    assert labels == sorted(["1.2"] * 3 + ["-0.0"] * 6)
