@@ -218,9 +218,10 @@ _ROLE_LABELS = {"candidate": "most robust grasps (1 = best)", "refined": "refine
 def _half_step(x: np.ndarray, scale: float) -> float:
     """Half the smallest step of a drawn axis: each point is drawn as a cell this wide on either side,
     so a regular axis is tiled and the gaps of an irregular one (``theta1: [0.0, 1.4, 1.55, 1.7]``)
-    stay blank: nothing was computed there. A single point: a thousandth of its unit."""
+    stay blank: nothing was computed there. A single point: 5 % of its value (a thousandth of its
+    unit at zero); the axis is then scaled to that one cell anyway."""
     steps = np.diff(np.sort(x))
-    return 0.5 * float(steps.min()) if len(steps) else 1e-3 * scale
+    return 0.5 * float(steps.min()) if len(steps) else max(0.05 * abs(float(x[0])), 1e-3 * scale)
 
 
 def _regular(x: np.ndarray) -> bool:
@@ -256,8 +257,9 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     is certain (``unknown`` points and points not computed are left out). Each point is drawn as a
     cell of the axis's smallest step: on an irregular axis the gaps between points stay blank, and
     the escape clearance is written at each certain point instead of contoured (a contour would
-    interpolate across the gaps). More than two: the first two, at the middle of the others. ``rows`` (:func:`cagejax.candidates.pick`): the most robust
-    candidates (stars, numbered by rank) and the negative controls (crosses) are marked."""
+    interpolate across the gaps). More than two: the first two, at the middle of the others.
+    ``rows`` (:func:`cagejax.candidates.pick`): the most robust candidates (stars, numbered by rank)
+    and the negative controls (crosses) are marked."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
