@@ -46,7 +46,7 @@ PAPER_3D = ["fig9_torus_finger_hand", "fig10_cuboid_finger_hand", "fig11_hollow_
 # Configs whose full certified check is run here: the sphere (a fraction of a second), the dumbbell in
 # the U gripper (7 s warm, 11-16 s in a fresh process) and the solid cylinder in the finger hand (9 s fresh;
 # its palm is seen through points of its surface, a thin part). The others are measured (bench/check3d.py,
-# bench/README.md) to give a certain verdict at the config's own cap and resolution (5-58 s each in a fresh
+# bench/README.md) to give a certain verdict at the config's own cap and resolution (4-60 s each in a fresh
 # process within the 60 s cap; the finger hand's cuboid 49-56 s, its config's cap 120 s) and are left to
 # the benchmark to keep the suite's time (BENCH_DECIDED). The cap is raised here so that a slow or cold
 # machine (compilation counts against it) still reaches the verdict.
@@ -99,7 +99,7 @@ def test_object_pose_is_free_and_squeezed(path):
 @pytest.mark.parametrize("path", CONFIGS_3D, ids=_name)
 def test_certified_check_gives_the_documented_verdict(path):
     if _name(path) in BENCH_DECIDED:
-        pytest.skip("decided at its config's cap in 5-58 s in a fresh process (bench/README.md): bench/check3d.py runs it")
+        pytest.skip("decided at its config's cap in 4-60 s in a fresh process (bench/README.md): bench/check3d.py runs it")
     if _name(path) not in FAST_CHECK:
         pytest.skip("a map's config: its points are checked by its sweep (notebook 02, executed by tests/test_notebooks.py)")
     scene = load_scene(path)
