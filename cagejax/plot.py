@@ -215,18 +215,16 @@ _ROLE_LABELS = {"candidate": "most robust grasps (1 = best)", "refined": "refine
                 "negative_control": "negative controls"}
 
 
-def _half_step(x: np.ndarray, scale: float) -> float:
-    """Half the smallest step of a drawn axis: each point is drawn as a cell this wide on either side,
-    so a regular axis is tiled and the gaps of an irregular one (``theta1: [0.0, 1.4, 1.55, 1.7]``)
-    stay blank: nothing was computed there. A single point: 5 % of its value (a thousandth of its
-    unit at zero); the axis is then scaled to that one cell anyway."""
+def _axis_cells(x: np.ndarray, scale: float) -> tuple[float, bool]:
+    """``(half, regular)`` of a drawn axis: half its smallest step, the half-width of the cell each
+    point is drawn as (a regular axis is tiled; the gaps of an irregular one, ``theta1: [0.0, 1.4, 1.55,
+    1.7]``, stay blank: nothing was computed there), and whether its steps are even (within 1 %). A
+    single point: 5 % of its value (a thousandth of its unit at zero); the axis is then scaled to that
+    one cell anyway."""
     steps = np.diff(np.sort(x))
-    return 0.5 * float(steps.min()) if len(steps) else max(0.05 * abs(float(x[0])), 1e-3 * scale)
-
-
-def _regular(x: np.ndarray) -> bool:
-    steps = np.diff(np.sort(x))
-    return len(steps) < 2 or steps.max() <= 1.01 * steps.min()
+    if not len(steps):
+        return max(0.05 * abs(float(x[0])), 1e-3 * scale), True
+    return 0.5 * float(steps.min()), bool(steps.max() <= 1.01 * steps.min())
 
 
 def _mark_rows(ax, rows, dims, scales, y_of=None):
@@ -278,7 +276,7 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     if len(dims) == 1:
         x, xlabel, sx = axis_values(v, dims[0])
         codes = v["verdict"].values.astype(int)
-        h = _half_step(x, sx)
+        h, _ = _axis_cells(x, sx)
         for i, code in enumerate(codes):
             if code >= 0:               # a point not computed yet stays blank
                 ax.axvspan(x[i] - h, x[i] + h, color=VERDICT_COLOURS[VERDICTS[code]], alpha=0.8, lw=0)
@@ -292,8 +290,8 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     else:
         (x, xlabel, sx), (y, ylabel, sy) = axis_values(v, dims[0]), axis_values(v, dims[1])
         codes = np.ma.masked_less(v["verdict"].values.astype(int).T, 0)
-        # cells of the smallest step around each point, masked gaps between them (_half_step)
-        hx, hy = _half_step(x, sx), _half_step(y, sy)
+        # cells of the smallest step around each point, masked gaps between them (_axis_cells)
+        (hx, x_even), (hy, y_even) = _axis_cells(x, sx), _axis_cells(y, sy)
         xe, ye = np.ravel(np.stack([x - hx, x + hx], 1)), np.ravel(np.stack([y - hy, y + hy], 1))
         cells = np.ma.masked_all((2 * len(y) - 1, 2 * len(x) - 1), int)
         cells[::2, ::2] = codes
@@ -304,7 +302,7 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
         certain = (codes.filled(-1) >= 0) & (codes.filled(-1) != VERDICTS.index("unknown"))
         esc = np.where(certain, 1e3 * v["escape_clearance"].values.T, np.nan)
         from matplotlib.lines import Line2D
-        if not (_regular(x) and _regular(y)):          # written at the points, not interpolated across gaps
+        if not (x_even and y_even):          # written at the points, not interpolated across gaps
             for j, i in zip(*np.nonzero(np.isfinite(esc))):
                 ax.annotate(f"{esc[j, i]:.1f}", (x[i], y[j]), xytext=(0, -8), textcoords="offset points",
                             ha="center", va="top", fontsize=7)

@@ -607,6 +607,22 @@ def _part_points(parts: Parts3D, spacing):
     return np.concatenate(pts), np.concatenate(rad)
 
 
+
+def _cuboid_distance(pts, rad, half, t, q):
+    """Distances of a cuboid (``half`` sizes) at poses ``t, q`` from the part points ``pts`` with radii
+    ``rad``: at least the exact distance, by at most the points' spacing."""
+    local = np.einsum("nji,nkj->nki", quat_matrix(q), pts[None] - t[:, None])
+    return np.min(box_sdf(local, half) - rad, 1)
+
+
+def _unsound(lo, up, d, eps):
+    """``(bad, checked)`` over the poses of one cell with bounds ``lo, up`` and dense distances ``d``
+    (at least the exact ones, by at most ``eps``): an overlapping pose must not get ``lo > 0``, an apart
+    one needs ``lo <= d`` and ``up >= d - eps``."""
+    apart, overlap = d - eps > 0, d < 0
+    bad = int(np.sum(overlap & (lo > 1e-9))) + int(np.sum(apart & ((lo > d + 1e-9) | (up < d - eps - 1e-9))))
+    return bad, int(np.sum(apart)) + int(np.sum(overlap))
+
 def test_bounds_sound_hand_skeleton_capsules_rods_tori():
     """A cuboid seen by the hand-skeleton form (capsules, spheres, tori and rods through their axis
     points, a box and a wide cylinder through points of their surface), in cells with rotations up to 0.5 rad: the
@@ -630,13 +646,11 @@ def test_bounds_sound_hand_skeleton_capsules_rods_tori():
     dense = [_part_points(rigid, eps), _part_points(soft, eps)]
 
     def truth(t, q):
-        rot = quat_matrix(q)
         out = []
         for which in (0, 1):
             pts = np.concatenate([dense[0][0]] + ([dense[1][0]] if which else []))
             rad = np.concatenate([dense[0][1]] + ([dense[1][1]] if which else []))
-            local = np.einsum("nji,nkj->nki", rot, pts[None] - t[:, None])
-            out.append(np.min(box_sdf(local, half) - rad, 1))     # >= the exact distance, by <= eps
+            out.append(_cuboid_distance(pts, rad, half, t, q))
         return out
     bad = checked = 0
     widths = []
@@ -644,10 +658,8 @@ def test_bounds_sound_hand_skeleton_capsules_rods_tori():
         b = c3.evaluate(geom, cp[None], cq[None], cells=(hw, alpha))[:, 0]
         t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
         for (lo, up), d in zip(((b[0], b[2]), (b[3], b[5])), truth(t, q)):
-            apart, overlap = d - eps > 0, d < 0
-            bad += int(np.sum(overlap & (lo > 1e-9)))
-            bad += int(np.sum(apart & ((lo > d + 1e-9) | (up < d - eps - 1e-9))))
-            checked += int(np.sum(apart)) + int(np.sum(overlap))
+            n_bad, n = _unsound(lo, up, d, eps)
+            bad, checked = bad + n_bad, checked + n
             if alpha <= 0.05 and np.all(d < 0.01):
                 widths.append(up - lo)
     assert checked > 600 and bad == 0
@@ -717,11 +729,8 @@ def test_thin_parts_become_surface_rows_deep_and_sound():
             cp = cp + np.array([0.0, 0.0, 0.01])
             b = c3.evaluate(geom, cp[None], cq[None], cells=(hw, alpha))[:, 0]
             t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
-            local = np.einsum("nji,nkj->nki", quat_matrix(q), pts[None] - t[:, None])
-            d = np.min(box_sdf(local, half), 1)                     # >= the exact distance, by <= eps
-            apart, overlap = d - eps > 0, d < 0
-            bad += int(np.sum(overlap & (b[0] > 1e-9))) + int(np.sum(apart & ((b[0] > d + 1e-9) | (b[2] < d - eps - 1e-9))))
-            checked += int(np.sum(apart)) + int(np.sum(overlap))
+            n_bad, n = _unsound(b[0], b[2], _cuboid_distance(pts, 0.0, half, t, q), eps)
+            bad, checked = bad + n_bad, checked + n
         assert checked > 300 and bad == 0
 
 
@@ -743,9 +752,6 @@ def test_hand_spacing_sets_the_rods_points_and_their_error():
     for cp, cq, hw, alpha in random_cells(rng, 30, 0.03, 0.003, 0.5):
         b = c3.evaluate(coarse, cp[None], cq[None], cells=(hw, alpha))[:, 0]
         t, q = poses_in_cell(rng, cp, cq, hw, alpha, 24)
-        local = np.einsum("nji,nkj->nki", quat_matrix(q), pts[0][None] - t[:, None])
-        d = np.min(box_sdf(local, half) - pts[1], 1)
-        apart, overlap = d - 5e-4 > 0, d < 0
-        bad += int(np.sum(overlap & (b[0] > 1e-9))) + int(np.sum(apart & ((b[0] > d + 1e-9) | (b[2] < d - 5e-4 - 1e-9))))
-        checked += int(np.sum(apart)) + int(np.sum(overlap))
+        n_bad, n = _unsound(b[0], b[2], _cuboid_distance(pts[0], pts[1], half, t, q), 5e-4)
+        bad, checked = bad + n_bad, checked + n
     assert checked > 300 and bad == 0
