@@ -172,8 +172,22 @@ def _quat_matrix(q):
     return np.asarray(sdf3d.quat_to_matrix(jnp.asarray(q, jnp.float32)), np.float64)
 
 
+def _asymmetry(s, rot, pts):
+    """``max |sdf(R p) − sdf(p)|`` over ``pts`` (m); ``inf`` where a value is not finite."""
+    d = np.abs(sdf(s, pts @ rot.T) - sdf(s, pts))
+    return float(np.max(np.where(np.isfinite(d), d, np.inf)))
+
+
 def _invariant(s, rot, pts):
-    return np.max(np.abs(sdf(s, pts @ rot.T) - sdf(s, pts))) <= 1e-6
+    return _asymmetry(s, rot, pts) <= 1e-6
+
+
+def _assert_invariant(s, rot, pts):
+    """``s`` is unchanged by ``rot``; on failure the message says by how much, and whether the same
+    batch evaluated again gives the same answer (a deterministic defect or a flaky evaluation)."""
+    err = _asymmetry(s, rot, pts)
+    assert err <= 1e-6, (f"{s.name}: max |sdf(R p) - sdf(p)| = {err:.3g} m under R = {rot.round(6).tolist()}; "
+                         f"evaluated again: {_asymmetry(s, rot, pts):.3g} m")
 
 
 def _axis_rot(axis, angle):
@@ -191,15 +205,19 @@ def test_symmetry_group(name):
     if sym == "all":
         for k in range(5):
             q = rng.normal(size=4)
-            assert _invariant(s, _quat_matrix(q / np.linalg.norm(q)), pts)
+            _assert_invariant(s, _quat_matrix(q / np.linalg.norm(q)), pts)
     elif sym[0] == "revolution":
         for ang in rng.uniform(0, 2 * np.pi, 5):
-            assert _invariant(s, _axis_rot([0, 0, 1], ang), pts)
+            _assert_invariant(s, _axis_rot([0, 0, 1], ang), pts)
         assert not _invariant(s, _axis_rot([1, 0, 0], 0.3), pts)         # z is the only axis
-        assert _invariant(s, _axis_rot([1, 0, 0], np.pi), pts) == sym[1]
+        half_turn = _axis_rot([1, 0, 0], np.pi)
+        if sym[1]:
+            _assert_invariant(s, half_turn, pts)
+        else:
+            assert not _invariant(s, half_turn, pts)
     else:
         for q in sym:
-            assert _invariant(s, _quat_matrix(q), pts)
+            _assert_invariant(s, _quat_matrix(q), pts)
         assert not _invariant(s, _axis_rot([0, 0, 1], np.pi / 2), pts)  # nothing more than the group
     expected = {"sphere": "all", "ellipsoid": 4, "cuboid": 4, "torus": True, "solid_cylinder": True,
                 "hollow_cylinder": True, "dumbbell": True, "bulb": False, "cup": False}[name]
@@ -223,7 +241,7 @@ def test_cuboid_group_orders(size, order, axis):
             assert any(np.allclose(a @ b, c, atol=1e-6) for c in mats)
     pts = np.random.default_rng(6).uniform(-0.04, 0.04, size=(1000, 3))
     for m in mats:
-        assert _invariant(s, m, pts)
+        _assert_invariant(s, m, pts)
     if axis is not None:                                          # the 4-fold axis is the odd side's
         e = np.eye(3)[axis]
         assert any(np.allclose(m, _axis_rot(e, np.pi / 2), atol=1e-6) for m in mats)
