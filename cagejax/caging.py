@@ -191,24 +191,28 @@ class CageResult(_sparse.SparseResult):
         return d
 
 
-_POOL: ThreadPoolExecutor | None = None
+_POOLS: dict[str, ThreadPoolExecutor] = {}
 _POOL_LOCK = threading.Lock()
 
 
-def _each(fn, items) -> list:
+def _each(fn, items, pool: str = "scenes") -> list:
     """``[fn(x) for x in items]``, the items concurrently on the host's cores. A batch's per-scene
     work (flood fills, host bookkeeping) is independent between scenes, and XLA:CPU runs each small
     fill step on one core, so two scenes' fills on two threads take about 0.6× the time (measured).
-    The results do not depend on the order: each call touches only its own scene's arrays."""
-    global _POOL
+    The results do not depend on the order: each call touches only its own scene's arrays.
+
+    ``pool`` names the thread pool: work that may itself run inside a pool's task takes another pool
+    (the 3D kernel's pieces, ``"kernels"``, run inside a batch's scene tasks), so no task waits for a
+    thread its own pool can never free."""
     items = list(items)
     cores = workers()
     if min(len(items), cores) < 2:
         return [fn(x) for x in items]
     with _POOL_LOCK:                    # a sweep calls this from two chunk threads at once
-        if _POOL is None:
-            _POOL = ThreadPoolExecutor(max_workers=cores, thread_name_prefix="cagejax")
-    return list(_POOL.map(fn, items))
+        if pool not in _POOLS:
+            _POOLS[pool] = ThreadPoolExecutor(max_workers=cores, thread_name_prefix=f"cagejax-{pool}")
+        executor = _POOLS[pool]
+    return list(executor.map(fn, items))
 
 
 def _and3(a, b):

@@ -755,3 +755,24 @@ def test_hand_spacing_sets_the_rods_points_and_their_error():
         n_bad, n = _unsound(b[0], b[2], _cuboid_distance(pts[0], pts[1], half, t, q), 5e-4)
         bad, checked = bad + n_bad, checked + n
     assert checked > 300 and bad == 0
+
+
+def test_kernel_calls_on_threads_give_the_values_of_one_thread(monkeypatch):
+    """``evaluate`` runs its kernel calls on the host's cores: large and small pieces, cell bounds and
+    raw terms, bitwise the values of the same calls made one after another on one thread."""
+    from cagejax import caging
+    rng = np.random.default_rng(11)
+    rigid, soft = random_hand(rng)
+    geom = c3.geometry(Sphere.build(0.01), rigid, soft, 0.004, translation_box=[[-1.0] * 3, [1.0] * 3])
+    small, big = c3.CHUNKS
+    n = 2 * big + 3 * small + 7
+    assert sorted({size for _, size in c3._pieces(n)}) == [small, big]
+    pos, quat = random_poses(rng, n)
+    hw, alpha = rng.uniform(0, 0.01, (n, 3)), rng.uniform(0, 0.3, n)
+    monkeypatch.setattr(caging, "workers", lambda: 2)
+    threaded = c3.evaluate(geom, pos, quat), c3.evaluate(geom, pos, quat, cells=(hw, alpha))
+    monkeypatch.setattr(caging, "workers", lambda: 1)
+    serial = c3.evaluate(geom, pos, quat), c3.evaluate(geom, pos, quat, cells=(hw, alpha))
+    for a, b in zip(threaded, serial):
+        assert a.shape[1] == n
+        np.testing.assert_array_equal(a, b)

@@ -646,24 +646,25 @@ def kernel_arrays(geom: Geometry3D) -> tuple:
             jnp.asarray(geom.hand_soft))
 
 
-def _pieces(n: int) -> list[tuple[int, int]]:
-    """``(start, size)`` of the kernel calls for ``n`` poses, sizes from ``CHUNKS``: the large chunk while
-    at least that many poses are left, then small ones for the rest (or one large chunk where the small
-    ones would add up to as much); only the last call is padded, by less than a small chunk (a single
-    large chunk of 2,048 for 300 poses wasted 85 % of its work)."""
+MIN_PIECE_WORK = 1 << 19  # SDF evaluations of a small chunk's call worth a call of its own (measured on CPU)
+
+
+def _pieces(n: int, spread: bool = True) -> list[tuple[int, int]]:
+    """``(start, size)`` of the kernel calls for ``n`` poses, sizes from ``CHUNKS``. With ``spread`` the
+    large chunk while at least two are left, then small ones for the rest, so that the last stretch is
+    shared by the threads that run the calls (:func:`evaluate`); without, the large chunk while one is
+    left, then small ones (or one large chunk where the small ones would add up to as much: a call's own
+    cost outweighs what the threads gain where each pose is cheap). Only the last call is padded, by
+    less than a small chunk (a single large chunk of 2,048 for 300 poses wasted 85 % of its work)."""
     small, big = CHUNKS
     out, s = [], 0
-    while n - s >= big:
+    while n - s >= (2 if spread else 1) * big:
         out.append((s, big))
         s += big
-    rest = n - s
-    if rest > 0:
-        k = -(-rest // small)
-        if k * small >= big:
-            out.append((s, big))
-        else:
-            out += [(s + i * small, small) for i in range(k)]
-    return out
+    k = -(-(n - s) // small)
+    if not spread and k * small >= big:
+        return out + [(s, big)]
+    return out + [(s + i * small, small) for i in range(k)]
 
 
 def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndarray:
@@ -672,15 +673,18 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
     α)`` the poses are cell centres of translation half-widths ``half_widths`` (m; ``[3]`` for all the
     cells or ``[N, 3]`` one row per cell) and rotation radius ``α`` (rad, geodesic; a scalar or
     ``[N]``) and the result is their certified bounds instead (:func:`cell_bounds`: each point moved
-    by its own distance from the origin, at least as tight as :func:`bounds` of the raw terms)."""
+    by its own distance from the origin, at least as tight as :func:`bounds` of the raw terms). The calls
+    run on the host's cores (:func:`cagejax.caging._each`, its ``"kernels"`` pool), each on its own
+    poses: the values do not depend on how many threads there are."""
     pos = np.asarray(pos, np.float64).reshape(-1, 3)
     quat = np.asarray(quat, np.float64).reshape(-1, 4)
     n = len(pos)
     _check_limit(geom, pos, 0.0 if cells is None else cells[0])
     per_cell = _cell_args(geom, *cells, n=n) if cells is not None and n else None
     arrays = kernel_arrays(geom)
-    pending = []
-    for s, chunk in _pieces(n):
+
+    def piece(start_size):
+        s, chunk = start_size
         rows = [pos[s:s + chunk], quat[s:s + chunk]]
         if per_cell is not None:
             rows += [per_cell[0][s:s + chunk], per_cell[1][s:s + chunk]]
@@ -689,12 +693,18 @@ def evaluate(geom: Geometry3D, pos, quat, cells: tuple | None = None) -> np.ndar
             rows = [np.concatenate([v, np.repeat(v[-1:], fill, 0)], 0) for v in rows]
         p, q = jnp.asarray(rows[0].astype(np.float32)), jnp.asarray(rows[1].astype(np.float32))
         if per_cell is None:
-            pending.append(raw_clearance(*arrays, kernel_factor(geom), p, q))
-        else:
-            pending.append(cell_bounds(*arrays, p, q, jnp.asarray(rows[2]), jnp.asarray(rows[3]), **per_cell[2]))
-    if not pending:
+            return np.asarray(raw_clearance(*arrays, kernel_factor(geom), p, q))
+        return np.asarray(cell_bounds(*arrays, p, q, jnp.asarray(rows[2]), jnp.asarray(rows[3]), **per_cell[2]))
+
+    pieces = _pieces(n, spread=CHUNKS[0] * sdf_evaluations_per_config(geom) >= MIN_PIECE_WORK)
+    if not pieces:
         return np.empty((N_RAW, 0), np.float32)
-    return np.concatenate([np.asarray(r) for r in pending], 1)[:, :n]
+    from ..caging import _each
+    # XLA:CPU runs one call of the kernel on one core (the same throughput pinned to a single core),
+    # and calls from two threads run at once: the pieces on the host's cores, each independent of the
+    # others, so the result is bitwise that of one thread (a new shape is still compiled once: JAX
+    # makes the second thread wait for the first one's compilation)
+    return np.concatenate(_each(piece, pieces, pool="kernels"), 1)[:, :n]
 
 
 def bounds(geom: Geometry3D, raw, pos, half_widths, alpha) -> np.ndarray:
