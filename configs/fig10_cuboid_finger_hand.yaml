@@ -26,7 +26,7 @@ hand:
 grid:
   resolution: [64, 64, 64]
   # the rods' points (the foam cylinders' axes) as far apart as the samples instead of a quarter of
-  # that: cheaper cells. The certified grasp takes 49-56 s on the 2-core machine (58-65 s without);
+  # that: cheaper cells. The certified grasp takes 47-56 s on the 2-core machine (58-65 s without);
   # the cap is raised so that a slower machine still decides it (a cage over translations x SO(3),
   # the box free to turn about the vertical)
   hand_spacing: 1.0

@@ -21,9 +21,9 @@ hand:
     soft_radius: 0.018
 grid:
   resolution: [64, 64, 64]
-  # the certified grasp takes 44-60 s on the 2-core machine (the same 1.1 million cells every time; the
-  # machine's speed varies by a third between hours); the cap is raised so that a slow hour still
-  # decides it instead of stopping `unknown` at 60 s
+  # the certified grasp takes 32-40 s on the 2-core machine (44-60 s before the kernel ran on both
+  # cores; the same 1.1 million cells every time, the machine's speed varies by a third between hours);
+  # the cap is raised so that a slow hour still decides it instead of stopping `unknown` at 60 s
   max_seconds: 120
 sweep:
   theta1: {start: 0.0, stop: 2.4, num: 13}
