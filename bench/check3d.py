@@ -21,7 +21,9 @@ cache disabled, nothing jitted yet) measures:
   is a sphere), in point-SDF evaluations/s (counted as the check counts them) and GFLOP/s (flops counted
   from its jaxpr by ``check2d.jaxpr_flops``), and its ratio to the machine's fused float32 peak (the best
   compute-bound throughput of a jitted multiply-add loop seen in this run, ``check2d.fused_fma_throughput``,
-  measured by the parent and again by each worker right before the kernel);
+  measured by the parent and again by each worker right before the kernel); ``threads ×``: the time of
+  ``clearance3d.evaluate`` on 8 chunks' worth of poses with its calls on one thread over its time with
+  them on the host's threads, as the check runs them;
 - **peak memory**: ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` of the worker at its end.
 
 A config whose shape the certified 3D check does not take yet is listed as *refused* with the loader's
@@ -85,8 +87,13 @@ def uniform_grid(scene, stats: dict) -> dict:
             "sdf_fraction": stats["sdf_evaluations"] / (cells * per_cell)}
 
 
+EVALUATE_CHUNKS = 8     # full chunks of poses handed to clearance3d.evaluate at once (its threads)
+
+
 def kernel_throughput(scene, reps: int = 10) -> dict:
-    """``raw_clearance`` on one full chunk of poses of ``scene`` over the check's box of translations."""
+    """``raw_clearance`` on one full chunk of poses of ``scene`` over the check's box of translations,
+    and ``clearance3d.evaluate`` on :data:`EVALUATE_CHUNKS` of them, its calls on one thread and on the
+    host's threads (``caging.workers``): ``evaluate_speedup`` = the first time over the second."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -117,7 +124,23 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
     best, med = check2d._best_and_median(lambda: cl.raw_clearance(*args).block_until_ready(), reps)
     total, whiles = check2d.jaxpr_flops(jax.make_jaxpr(cl.raw_clearance)(*args).jaxpr)
     fl, ev = total / n, cl.sdf_evaluations_per_config(geom)
-    return {"chunk": n, "samples": int(geom.samples.shape[0]), "skeleton": bool(geom.skeleton),
+    # clearance3d.evaluate on EVALUATE_CHUNKS chunks: its calls on the host's threads, as the check runs
+    m = EVALUATE_CHUNKS * n
+    pos_m = lower + rng.random((m, 3)) * (upper - lower)
+    quat_m = np.tile(np.asarray(quat[:1], np.float64), (m, 1)) if shape.symmetry() == "all" else rng.normal(size=(m, 4))
+    from cagejax import caging
+    timed = {}
+    for threads in (1, caging.workers()):
+        real, caging.workers = caging.workers, (lambda k=threads: k)
+        try:
+            cl.evaluate(geom, pos_m, quat_m)
+            timed[threads], _ = check2d._best_and_median(lambda: cl.evaluate(geom, pos_m, quat_m), max(3, reps // 3))
+        finally:
+            caging.workers = real
+    ev_best = timed[caging.workers()]
+    return {"evaluate_poses": m, "evaluate_s": ev_best, "evaluate_sdf_evals_s": m * ev / ev_best,
+            "evaluate_one_thread_s": timed[1], "evaluate_speedup": timed[1] / ev_best,
+"chunk": n, "samples": int(geom.samples.shape[0]), "skeleton": bool(geom.skeleton),
             "hand_skeleton_rows": [int(geom.hand_rigid.shape[0]), int(geom.hand_soft.shape[0])],
             "parts": [int(geom.sampled_rigid.count), int(geom.sampled_soft.count)], "flops_per_config": fl,
             "while_loops_in_kernel": whiles, "sdf_evals_per_config": ev, "time_s": best, "time_s_median": med,
@@ -168,7 +191,7 @@ def _pct(v) -> str:
 def table(rows: list[dict]) -> str:
     si = check2d._si
     head = ["config", "verdict", "warm s med [min–max]", "compile s", "cells", "uniform cells", "cells %",
-            "SDF ev", "SDF %", "kern SDF ev/s", "kern GFLOP/s", "% peak", "RSS MiB"]
+            "SDF ev", "SDF %", "kern SDF ev/s", "kern GFLOP/s", "% peak", "threads ×", "RSS MiB"]
     body = []
     for r in rows:
         if "refused" in r or "error" in r:
@@ -182,7 +205,7 @@ def table(rows: list[dict]) -> str:
                      f"{r['warm_median_s']:.3g} [{r['warm_min_s']:.3g}–{r['warm_max_s']:.3g}]",
                      f"{r['compile_s']:.1f}", si(r["cells_evaluated"]), si(u["cells"]), _pct(u["cells_fraction"]),
                      si(r["sdf_evaluations"]), _pct(u["sdf_fraction"]), si(k["sdf_evals_s"]), f"{k['gflops']:.3g}",
-                     _pct(k.get("fraction_of_run_peak")), f"{r['rss_mib']:.0f}"])
+                     _pct(k.get("fraction_of_run_peak")), f"{k['evaluate_speedup']:.2f}", f"{r['rss_mib']:.0f}"])
     widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
     line = lambda cells: "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)).rstrip()
     return "\n".join([line(head), line(["-" * w for w in widths])] + [line(b) for b in body])
