@@ -138,13 +138,13 @@ def kernel_throughput(scene, reps: int = 10) -> dict:
         finally:
             caging.workers = real
     ev_best = timed[caging.workers()]
-    return {"evaluate_poses": m, "evaluate_s": ev_best, "evaluate_sdf_evals_s": m * ev / ev_best,
-            "evaluate_one_thread_s": timed[1], "evaluate_speedup": timed[1] / ev_best,
-"chunk": n, "samples": int(geom.samples.shape[0]), "skeleton": bool(geom.skeleton),
+    return {"chunk": n, "samples": int(geom.samples.shape[0]), "skeleton": bool(geom.skeleton),
             "hand_skeleton_rows": [int(geom.hand_rigid.shape[0]), int(geom.hand_soft.shape[0])],
             "parts": [int(geom.sampled_rigid.count), int(geom.sampled_soft.count)], "flops_per_config": fl,
             "while_loops_in_kernel": whiles, "sdf_evals_per_config": ev, "time_s": best, "time_s_median": med,
-            "gflops": n * fl / best / 1e9, "gflops_median": n * fl / med / 1e9, "sdf_evals_s": n * ev / best}
+            "gflops": n * fl / best / 1e9, "gflops_median": n * fl / med / 1e9, "sdf_evals_s": n * ev / best,
+            "evaluate_poses": m, "evaluate_s": ev_best, "evaluate_sdf_evals_s": m * ev / ev_best,
+            "evaluate_one_thread_s": timed[1], "evaluate_speedup": timed[1] / ev_best}
 
 
 def worker(path: str, repeats: int, overrides: list[str]) -> dict:

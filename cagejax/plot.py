@@ -260,6 +260,7 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
     and the negative controls (crosses) are marked."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     from .caging import VERDICTS
@@ -301,7 +302,6 @@ def sweep_map(ds, ax=None, title: str | None = None, rows: list[dict] | None = N
         # point not computed has none
         certain = (codes.filled(-1) >= 0) & (codes.filled(-1) != VERDICTS.index("unknown"))
         esc = np.where(certain, 1e3 * v["escape_clearance"].values.T, np.nan)
-        from matplotlib.lines import Line2D
         if not (x_even and y_even):          # written at the points, not interpolated across gaps
             for j, i in zip(*np.nonzero(np.isfinite(esc))):
                 ax.annotate(f"{esc[j, i]:.1f}", (x[i], y[j]), xytext=(0, -8), textcoords="offset points",

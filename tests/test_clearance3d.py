@@ -607,7 +607,6 @@ def _part_points(parts: Parts3D, spacing):
     return np.concatenate(pts), np.concatenate(rad)
 
 
-
 def _cuboid_distance(pts, rad, half, t, q):
     """Distances of a cuboid (``half`` sizes) at poses ``t, q`` from the part points ``pts`` with radii
     ``rad``: at least the exact distance, by at most the points' spacing."""
@@ -622,6 +621,7 @@ def _unsound(lo, up, d, eps):
     apart, overlap = d - eps > 0, d < 0
     bad = int(np.sum(overlap & (lo > 1e-9))) + int(np.sum(apart & ((lo > d + 1e-9) | (up < d - eps - 1e-9))))
     return bad, int(np.sum(apart)) + int(np.sum(overlap))
+
 
 def test_bounds_sound_hand_skeleton_capsules_rods_tori():
     """A cuboid seen by the hand-skeleton form (capsules, spheres, tori and rods through their axis
