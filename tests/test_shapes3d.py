@@ -70,7 +70,23 @@ def _p(x):
     return jnp.asarray(x, jnp.float32)
 
 
-_jit_sdf = jax.jit(lambda sh, p: sh.sdf(p))
+_JIT_SDF = {}
+
+
+def _jit_sdf(s):
+    """One jitted ``sdf`` per shape class, each under its own name. With a single jitted lambda for
+    every class, two full suites (of five, each with a fresh compilation cache and two workers) ran one
+    class's SDF for another class with the same leaf shapes (the torus evaluated as a solid cylinder
+    of radius ``major_radius`` and height ``minor_radius``; the dumbbell as a shape without its half
+    turn); no run of these tests alone, nor of the two classes in either order from a filled or
+    empty cache, reproduced it."""
+    cls = type(s)
+    if cls not in _JIT_SDF:
+        def f(sh, p):
+            return sh.sdf(p)
+        f.__name__ = f.__qualname__ = f"sdf_{cls.name}"
+        _JIT_SDF[cls] = jax.jit(f)
+    return _JIT_SDF[cls]
 
 
 def sdf(s, pts):
@@ -79,7 +95,7 @@ def sdf(s, pts):
     pts = np.asarray(pts, np.float32)
     n = max(1024, 1 << (len(pts) - 1).bit_length())
     padded = np.concatenate([pts, np.zeros((n - len(pts), 3), np.float32)])
-    return np.asarray(_jit_sdf(s, jnp.asarray(padded)), np.float64)[: len(pts)]
+    return np.asarray(_jit_sdf(s)(s, jnp.asarray(padded)), np.float64)[: len(pts)]
 
 
 def test_registry_covers_the_library():
